@@ -1,0 +1,122 @@
+"""BONN: the budgeted option network trained by the recurrent policy gradient (Section 3)."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.env_util import is_wrapped
+from stable_baselines3.common.type_aliases import GymEnv
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_bonn.bonn.policies import BonnPolicy
+from sb3_bonn.common.buffers import EpisodeBatch
+from sb3_bonn.common.episodic import EpisodicPolicyGradient
+from sb3_bonn.common.policies import EpisodicRecurrentPolicy
+from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel
+
+DEFAULT_ACQUISITION_COST = 0.5
+
+
+class BONN(EpisodicPolicyGradient):
+    """
+    Budgeted Option Neural Network (Section 3 of the paper): the episode-batch recurrent policy
+    gradient of :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient` with the acquisition
+    decision ``sigma_t`` as an internal action, trained on the budgeted reward
+    ``r* = r - lambda * sigma`` (equations 3 and 4).
+
+    The environment is wrapped in :class:`~sb3_bonn.AcquisitionWrapper` when it is not already:
+    pass an id or a plain environment with ``acquisition_cost`` and ``low_level``; an
+    environment (or a ``VecEnv`` of environments) that is already wrapped is used as it is,
+    and its cost is the one used.
+
+    :param policy: ``"BonnPolicy"`` or a policy class.
+    :param env: a registered id, a ``gymnasium.Env`` or a ``VecEnv``.
+    :param acquisition_cost: lambda, the cost of one acquisition of ``y`` (default 0.5 when the
+        environment has to be wrapped; read from the wrapper otherwise).
+    :param low_level: what goes to ``x`` (see :class:`~sb3_bonn.AcquisitionWrapper`); ``None``
+        is the blind setting.
+    :param cost_warmup: fraction of the training during which lambda rises linearly from 0 to
+        ``acquisition_cost`` in the training reward (the authors' optional warm-up; 0: none).
+        The rewards logged and evaluated are unaffected.
+    :param kwargs: the keywords of
+        :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient` (``learning_rate``,
+        ``n_episodes``, ``baseline``, ``n_envs``, ``seed``, ``policy_kwargs``, ...).
+    """
+
+    policy: BonnPolicy  # type: ignore[assignment]
+    policy_aliases: ClassVar[dict[str, type[EpisodicRecurrentPolicy]]] = {"BonnPolicy": BonnPolicy}  # type: ignore[assignment]
+
+    def __init__(
+        self,
+        policy: str | type[EpisodicRecurrentPolicy],
+        env: GymEnv | str | None,
+        acquisition_cost: float | None = None,
+        low_level: LowLevel = None,
+        cost_warmup: float = 0.0,
+        **kwargs: Any,
+    ) -> None:
+        if acquisition_cost is not None and acquisition_cost < 0:
+            raise ValueError(f"acquisition_cost must be >= 0, got {acquisition_cost}")
+        if not 0.0 <= cost_warmup <= 1.0:
+            raise ValueError(f"cost_warmup is a fraction of the training, in [0, 1]; got {cost_warmup}")
+        self.acquisition_cost = acquisition_cost
+        self.low_level = None if low_level is None else list(low_level)
+        self.cost_warmup = cost_warmup
+        if env is not None and not isinstance(env, str):
+            self._adopt_wrapper_settings(env)
+        if self.acquisition_cost is None:
+            self.acquisition_cost = DEFAULT_ACQUISITION_COST
+        super().__init__(policy, env, **kwargs)
+
+    def _adopt_wrapper_settings(self, env: GymEnv) -> None:
+        """Take the cost and split of an already wrapped environment, refusing conflicting ones."""
+        if isinstance(env, VecEnv):
+            wrapped = env.env_is_wrapped(AcquisitionWrapper)
+            if not all(wrapped):
+                raise ValueError(
+                    "a VecEnv given to BONN must hold AcquisitionWrapper environments, e.g. "
+                    "make_vec_env(env_id, wrapper_class=AcquisitionWrapper, wrapper_kwargs=dict(acquisition_cost=...))"
+                )
+            costs = env.get_attr("acquisition_cost")
+            low_levels = env.get_attr("low_level")
+        elif is_wrapped(env, AcquisitionWrapper):
+            costs = [env.get_wrapper_attr("acquisition_cost")]
+            low_levels = [env.get_wrapper_attr("low_level")]
+        else:
+            return
+        if len(set(costs)) != 1:
+            raise ValueError(f"the environments of the VecEnv have different acquisition costs: {costs}")
+        if self.acquisition_cost is not None and float(self.acquisition_cost) != costs[0]:
+            raise ValueError(
+                f"the environment is wrapped with acquisition_cost={costs[0]} but acquisition_cost="
+                f"{self.acquisition_cost} was passed: pass one or the other"
+            )
+        if self.low_level is not None and self.low_level != low_levels[0]:
+            raise ValueError(
+                f"the environment is wrapped with low_level={low_levels[0]} but low_level={self.low_level} was passed"
+            )
+        self.acquisition_cost, self.low_level = costs[0], low_levels[0]
+
+    def _wrap_base_env(self, env: gym.Env) -> gym.Env:
+        if is_wrapped(env, AcquisitionWrapper):
+            return env
+        assert self.acquisition_cost is not None
+        return AcquisitionWrapper(env, self.acquisition_cost, self.low_level)
+
+    def current_acquisition_cost(self) -> float:
+        """The lambda of the training reward now, with the warm-up applied."""
+        assert self.acquisition_cost is not None
+        if self.cost_warmup <= 0.0:
+            return self.acquisition_cost
+        progress = 1.0 - self._current_progress_remaining
+        return self.acquisition_cost * min(1.0, progress / self.cost_warmup)
+
+    def _training_rewards(self, batch: EpisodeBatch) -> np.ndarray:
+        """``r - lambda_now * sigma``: the environment charged the full lambda, the warm-up gives part back."""
+        assert self.acquisition_cost is not None
+        cost_now = self.current_acquisition_cost()
+        self.logger.record("train/acquisition_cost", cost_now)
+        sigma = self.policy.acquisitions(batch.actions.cpu().numpy())
+        return batch.rewards + (self.acquisition_cost - cost_now) * sigma * batch.mask.cpu().numpy()

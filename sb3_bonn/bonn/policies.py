@@ -1,0 +1,178 @@
+"""The Budgeted Option Neural Network policy (Section 3.1 of the paper)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+from sb3_bonn.common.distributions import (
+    bernoulli_log_prob_entropy,
+    categorical_log_prob_entropy,
+    sample_bernoulli,
+    sample_categorical,
+)
+from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, RecurrentState, TensorObs
+
+OptionModel = Literal["gru", "linear"]
+
+
+class BonnPolicy(EpisodicRecurrentPolicy):
+    """
+    BONN (Section 3.1, Algorithm 1), on the observations ``{"x", "y"}`` and the joint action
+    ``(sigma, a)`` of :class:`~sb3_bonn.AcquisitionWrapper`.
+
+    With ``x_t`` and ``y_t`` standing for their representations ``relu(W_x x_t)`` and
+    ``relu(W_y y_t)`` (Section 5.1), each step is:
+
+    - acquisition model: ``P(sigma_t = 1) = sigmoid(f_acq(h_{t-1}, x_t))``, ``f_acq`` linear
+      over the concatenation, its bias at zero so that ``P = 0.5`` at the start (the authors'
+      code); nothing forces an acquisition at ``t = 0``;
+    - option model, only when ``sigma_t = 1``: ``o_t = gru_opt([x_t, y_t], o_last)`` with
+      ``o_last`` the last option computed, or, with ``option_model="linear"``, the feed-forward
+      ``o_t = tanh(W [x_t, y_t])`` that the paper uses on CartPole and LunarLander (Section 5.2)
+      and the authors' code uses everywhere;
+    - actor model: ``h_t = o_t`` when ``sigma_t = 1``, else ``h_t = gru_act(x_t, h_{t-1})``;
+      ``a_t ~ softmax(f_act(h_t))`` with ``f_act`` linear;
+    - the joint log-probability ``log P(sigma_t | h_{t-1}, x_t) + log P(a_t | h_t)`` of the
+      update rule (equation 4).
+
+    ``y_t`` enters nothing but the option model, whose output is selected only where
+    ``sigma_t = 1``: on the other steps ``y_t`` reaches no action and no state. The recurrent
+    state is ``(h, o_last)``. The value baseline (an addition to the paper, offered beside its
+    moving average) reads the inputs of the acquisition model, ``(h_{t-1}, x_t)``, which do not
+    depend on the step's own choices.
+
+    :param observation_space: ``Dict({"x": Box, "y": Box})``.
+    :param action_space: ``MultiDiscrete([2, n])``: ``(sigma, a)``.
+    :param lr_schedule: learning-rate schedule.
+    :param n_x: size of the representation of ``x`` (``N_x``).
+    :param n_y: size of the representation of ``y`` (``N_y``).
+    :param n_gru: size of the actor's and the option model's states (``N_gru``).
+    :param option_model: ``"gru"`` (Section 3.1) or ``"linear"`` (Section 5.2).
+    :param use_sde: must be False.
+    :param optimizer_class: the optimizer (Adam in the paper).
+    :param optimizer_kwargs: its keyword arguments.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        n_x: int = 5,
+        n_y: int = 5,
+        n_gru: int = 5,
+        option_model: OptionModel = "gru",
+        use_sde: bool = False,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        if not (
+            isinstance(observation_space, spaces.Dict)
+            and set(observation_space.spaces) == {"x", "y"}
+            and all(isinstance(s, spaces.Box) and len(s.shape) == 1 for s in observation_space.spaces.values())
+        ):
+            raise TypeError(
+                f"BonnPolicy needs the observation space of AcquisitionWrapper, Dict(x=Box, y=Box), got {observation_space}"
+            )
+        if not (isinstance(action_space, spaces.MultiDiscrete) and len(action_space.nvec) == 2 and action_space.nvec[0] == 2):
+            raise TypeError(f"BonnPolicy needs the joint action space MultiDiscrete([2, n]), got {action_space}")
+        if min(n_x, n_y, n_gru) < 1:
+            raise ValueError(f"n_x, n_y and n_gru must be >= 1, got {n_x}, {n_y}, {n_gru}")
+        if option_model not in ("gru", "linear"):
+            raise ValueError(f"option_model must be 'gru' or 'linear', got {option_model!r}")
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            use_sde=use_sde,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+        )
+        self.n_x, self.n_y, self.n_gru = n_x, n_y, n_gru
+        self.option_model = option_model
+        self.state_sizes = (n_gru, n_gru)
+        x_dim = observation_space["x"].shape[0]
+        y_dim = observation_space["y"].shape[0]
+        self.x_net = nn.Sequential(nn.Linear(x_dim, n_x), nn.ReLU())
+        self.y_net = nn.Sequential(nn.Linear(y_dim, n_y), nn.ReLU())
+        self.acquisition_net = nn.Linear(n_gru + n_x, 1)
+        nn.init.zeros_(self.acquisition_net.bias)
+        self.option_net: nn.Module = (
+            nn.GRUCell(n_x + n_y, n_gru) if option_model == "gru" else nn.Sequential(nn.Linear(n_x + n_y, n_gru), nn.Tanh())
+        )
+        self.actor_gru = nn.GRUCell(n_x, n_gru)
+        self.action_net = nn.Linear(n_gru, int(action_space.nvec[1]))
+        self.value_net = nn.Linear(n_gru + n_x, 1)
+        self._make_optimizer(lr_schedule)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            n_x=self.n_x,
+            n_y=self.n_y,
+            n_gru=self.n_gru,
+            option_model=self.option_model,
+            optimizer_class=self.optimizer_class,
+            optimizer_kwargs=self.optimizer_kwargs,
+        )
+        return data
+
+    def acquisitions(self, actions: np.ndarray) -> np.ndarray:
+        return actions[..., 0].astype(np.float64)
+
+    # One home for each part of the model, used step by step when acting and over whole
+    # episodes when learning.
+    def _decision_inputs(self, h_prev: th.Tensor, x_repr: th.Tensor) -> th.Tensor:
+        """``[h_{t-1}, x_t]``: what the acquisition model and the value baseline see."""
+        return th.cat([h_prev, x_repr], dim=-1)
+
+    def _transition(
+        self, x_repr: th.Tensor, y_repr: th.Tensor, h_prev: th.Tensor, o_last: th.Tensor, sigma: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """The option and actor models: ``(h_t, o_last)`` after a step with acquisition choice ``sigma``."""
+        acquired = sigma.bool().unsqueeze(-1)
+        option_in = th.cat([x_repr, y_repr], dim=-1)
+        option = self.option_net(option_in, o_last) if self.option_model == "gru" else self.option_net(option_in)
+        # torch.where selects, it does not mix: where sigma = 0 the option (and so y) reaches
+        # neither the value nor the gradient of h and o_last.
+        h = th.where(acquired, option, self.actor_gru(x_repr, h_prev))
+        return h, th.where(acquired, option, o_last)
+
+    def step(
+        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False
+    ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
+        assert isinstance(obs, dict)
+        h_prev, o_last = state
+        x_repr = self.x_net(obs["x"].float())
+        acq_logit = self.acquisition_net(self._decision_inputs(h_prev, x_repr)).squeeze(-1)
+        sigma = sample_bernoulli(acq_logit, deterministic)
+        h, o_last = self._transition(x_repr, self.y_net(obs["y"].float()), h_prev, o_last, sigma)
+        logits = self.action_net(h)
+        action = sample_categorical(logits, deterministic)
+        log_p_sigma, _ = bernoulli_log_prob_entropy(acq_logit, sigma)
+        log_p_action, _ = categorical_log_prob_entropy(logits, action)
+        return th.stack([sigma, action], dim=-1), log_p_sigma + log_p_action, (h, o_last)
+
+    def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
+        assert isinstance(obs, dict)
+        x_repr = self.x_net(obs["x"].float())
+        y_repr = self.y_net(obs["y"].float())
+        sigma = actions[..., 0]
+        h, o_last = self.initial_state(actions.shape[1])
+        h_prev_seq, h_seq = [], []
+        for t in range(actions.shape[0]):
+            h_prev_seq.append(h)
+            h, o_last = self._transition(x_repr[t], y_repr[t], h, o_last, sigma[t])
+            h_seq.append(h)
+        # The decisions given the states are batched over the whole episode after the recurrence.
+        decision_in = self._decision_inputs(th.stack(h_prev_seq), x_repr)
+        log_p_sigma, ent_sigma = bernoulli_log_prob_entropy(self.acquisition_net(decision_in).squeeze(-1), sigma)
+        log_p_action, ent_action = categorical_log_prob_entropy(self.action_net(th.stack(h_seq)), actions[..., 1])
+        values = self.value_net(decision_in).squeeze(-1)
+        return EpisodeEvaluation(log_p_sigma + log_p_action, ent_sigma + ent_action, values)

@@ -1,0 +1,1 @@
+"""Code shared by BONN and R-PG."""

@@ -1,0 +1,77 @@
+"""Returns and variance-reduction terms of the recurrent policy gradient (Sections 2.2 and 3.2)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def discounted_returns(rewards: np.ndarray, mask: np.ndarray, gamma: float) -> np.ndarray:
+    """
+    Discounted reward-to-go ``R_t = sum_{k >= t} gamma^(k - t) r_k`` of each episode (Section 2.2).
+
+    Episodes are complete, so nothing is bootstrapped: the paper's objective is a
+    finite-horizon return, and a time-limit truncation ends the sum like a termination.
+
+    :param rewards: rewards of a padded batch, shape ``(T, B)``.
+    :param mask: ``True`` on the valid steps of each episode, shape ``(T, B)``; padding after
+        an episode's end holds no reward.
+    :param gamma: discount factor.
+    :return: the returns, shape ``(T, B)``, zero on the padding.
+    """
+    rewards = np.where(mask, rewards, 0.0)
+    returns = np.zeros_like(rewards, dtype=np.float64)
+    running = np.zeros(rewards.shape[1], dtype=np.float64)
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        running = rewards[t] + gamma * running
+        returns[t] = running
+    return returns
+
+
+class MovingAverageBaseline:
+    """
+    The paper's variance-reduction term ``b_t`` (Section 2.2 and equation 4): one value per time
+    step, an exponential moving average of the return-to-go observed at that step.
+
+    The authors' code updates it once per trajectory; here it is updated once per batch with the
+    mean return of the episodes that reached step ``t``, which is the same average taken in one
+    go. Advantages use the values from before the update, so that an episode's own return never
+    enters its baseline.
+
+    :param rate: weight of the newest batch mean in the average, in ``(0, 1]``.
+    """
+
+    def __init__(self, rate: float = 0.5) -> None:
+        if not 0.0 < rate <= 1.0:
+            raise ValueError(f"baseline rate must be in (0, 1], got {rate}")
+        self.rate = rate
+        self.values = np.zeros(0, dtype=np.float64)
+        self.seen = np.zeros(0, dtype=bool)
+
+    def __call__(self, horizon: int) -> np.ndarray:
+        """The current ``b_t`` for ``t < horizon``, shape ``(horizon,)``; zero where never observed."""
+        out = np.zeros(horizon, dtype=np.float64)
+        n = min(horizon, self.values.shape[0])
+        out[:n] = self.values[:n]
+        return out
+
+    def update(self, returns: np.ndarray, mask: np.ndarray) -> None:
+        """
+        Fold a batch of returns into the average.
+
+        :param returns: returns of a padded batch, shape ``(T, B)``.
+        :param mask: valid steps, shape ``(T, B)``.
+        """
+        horizon = returns.shape[0]
+        if horizon > self.values.shape[0]:
+            grow = horizon - self.values.shape[0]
+            self.values = np.concatenate([self.values, np.zeros(grow)])
+            self.seen = np.concatenate([self.seen, np.zeros(grow, dtype=bool)])
+        counts = mask.sum(axis=1)
+        reached = counts > 0
+        means = np.where(reached, (returns * mask).sum(axis=1) / np.maximum(counts, 1), 0.0)
+        current = self.values[:horizon]
+        # The first observation of a time step initialises it instead of being averaged with zero.
+        first = reached & ~self.seen[:horizon]
+        blended = (1.0 - self.rate) * current + self.rate * means
+        self.values[:horizon] = np.where(first, means, np.where(reached, blended, current))
+        self.seen[:horizon] |= reached

@@ -1,0 +1,39 @@
+"""Sampling and log-probabilities of the two kinds of choices the policies make.
+
+Written out rather than taken from ``torch.distributions``: at one step of a few environments
+the distribution objects cost more than the networks they sample from.
+"""
+
+from __future__ import annotations
+
+import torch as th
+import torch.nn.functional as F
+
+
+def sample_categorical(logits: th.Tensor, deterministic: bool) -> th.Tensor:
+    """Draw from ``softmax(logits)`` over the last axis of a ``(n, K)`` tensor (its mode if deterministic)."""
+    if deterministic:
+        return logits.argmax(dim=-1)
+    return th.multinomial(th.softmax(logits, dim=-1), 1).squeeze(-1)
+
+
+def categorical_log_prob_entropy(logits: th.Tensor, choice: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """Log-probability of ``choice`` under ``softmax(logits)`` and the entropy, over the last axis."""
+    log_p = F.log_softmax(logits, dim=-1)
+    chosen = log_p.gather(-1, choice.unsqueeze(-1)).squeeze(-1)
+    entropy = -(log_p.exp() * log_p).sum(dim=-1)
+    return chosen, entropy
+
+
+def sample_bernoulli(logit: th.Tensor, deterministic: bool) -> th.Tensor:
+    """Draw ``sigma ~ Bernoulli(sigmoid(logit))`` as int64 (``sigma = 1`` iff ``logit > 0`` if deterministic)."""
+    if deterministic:
+        return (logit > 0).long()
+    return (th.rand_like(logit) < th.sigmoid(logit)).long()
+
+
+def bernoulli_log_prob_entropy(logit: th.Tensor, choice: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """Log-probability of ``choice`` in {0, 1} under ``Bernoulli(sigmoid(logit))`` and the entropy."""
+    signed = th.where(choice.bool(), logit, -logit)
+    entropy = F.softplus(logit) - th.sigmoid(logit) * logit
+    return F.logsigmoid(signed), entropy

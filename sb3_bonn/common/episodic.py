@@ -1,0 +1,320 @@
+"""The episode-batch recurrent policy gradient shared by BONN and R-PG (Sections 2.2 and 3.2)."""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any, ClassVar, Literal, TypeVar
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.utils import obs_as_tensor, safe_mean
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
+from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
+from sb3_bonn.common.policies import EpisodicRecurrentPolicy
+
+Baseline = Literal["moving_average", "value", "none"]
+SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
+
+
+class EpisodicPolicyGradient(OnPolicyAlgorithm):
+    """
+    REINFORCE on batches of complete episodes with whole-episode backpropagation through time:
+    the recurrent policy gradient of Section 2.2 and the update rule of equation (4).
+
+    Each update collects ``n_episodes`` complete episodes with the current parameters, computes
+    the discounted return-to-go ``R_t`` of the environment's reward (for BONN the budgeted
+    ``r* = r - lambda * sigma``), subtracts a variance-reduction term ``b_t`` and takes one
+    optimizer step on::
+
+        loss = -sum_t log pi(choice_t) (R_t - b_t) / N  -  ent_coef * entropy  +  vf_coef * value loss
+
+    with ``N`` the number of steps in the batch (as in the authors' code). The policy says what
+    its choices are (for BONN ``sigma_t`` and ``a_t``, with one shared advantage) through
+    :meth:`EpisodicRecurrentPolicy.evaluate_episodes`; everything else lives here.
+
+    Episodes and updates: every collection starts by resetting the environments, and the first
+    ``n_episodes`` episodes started are recorded whole, so every episode an update learns from
+    was sampled entirely with the parameters of that update and short episodes are not
+    favoured. An environment that has finished its share keeps stepping (a ``VecEnv`` steps
+    all its environments together) while the others finish; those steps belong to no recorded
+    episode, are counted in ``num_timesteps`` and are dropped. A time-limit truncation ends an
+    episode like a termination: the objective is the paper's finite-horizon return.
+
+    :param policy: the policy (an alias in ``policy_aliases`` or an
+        :class:`EpisodicRecurrentPolicy` class).
+    :param env: the environment: a registered id, a ``gymnasium.Env`` or a ``VecEnv``.
+    :param learning_rate: Adam's learning rate, or a schedule of the remaining progress.
+    :param n_episodes: complete episodes per update (the authors' code: 32).
+    :param gamma: discount factor.
+    :param baseline: the variance-reduction term: ``"moving_average"``, the paper's per-time-step
+        average of returns; ``"value"``, a learned value of the recurrent state (A2C-style);
+        ``"none"``, plain REINFORCE.
+    :param baseline_rate: weight of each new batch in the moving average.
+    :param normalize_advantage: standardise the advantages over each batch.
+    :param ent_coef: weight of the entropy bonus.
+    :param vf_coef: weight of the value loss (``baseline="value"``).
+    :param max_grad_norm: clip the gradient to this global norm (``None``: no clipping).
+    :param n_envs: number of parallel environments when ``env`` is an id.
+    :param stats_window_size: number of episodes the ``rollout/`` statistics average over.
+    :param tensorboard_log: TensorBoard log folder (``None``: no logging).
+    :param policy_kwargs: keyword arguments of the policy.
+    :param verbose: 0 silent, 1 training statistics, 2 debug.
+    :param seed: seed of the random generators and of the environments.
+    :param device: torch device.
+    :param _init_setup_model: build the networks now (``load`` builds them later).
+    """
+
+    policy: EpisodicRecurrentPolicy  # type: ignore[assignment]
+    rollout_buffer: EpisodeBuffer  # type: ignore[assignment]
+    policy_aliases: ClassVar[dict[str, type[EpisodicRecurrentPolicy]]] = {}  # type: ignore[assignment]
+
+    def __init__(
+        self,
+        policy: str | type[EpisodicRecurrentPolicy],
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule = 1e-2,
+        n_episodes: int = 32,
+        gamma: float = 0.99,
+        baseline: Baseline = "moving_average",
+        baseline_rate: float = 0.5,
+        normalize_advantage: bool = False,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float | None = 1.0,
+        n_envs: int = 1,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if n_episodes < 1:
+            raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+        if baseline not in ("moving_average", "value", "none"):
+            raise ValueError(f"baseline must be 'moving_average', 'value' or 'none', got {baseline!r}")
+        if not 0.0 < gamma <= 1.0:
+            raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+        if n_envs < 1:
+            raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+        if max_grad_norm is not None and max_grad_norm <= 0:
+            raise ValueError(f"max_grad_norm must be > 0 or None, got {max_grad_norm}")
+        self.moving_average = MovingAverageBaseline(baseline_rate)
+        if env is not None:
+            env = self.prepare_env(env, n_envs=n_envs, seed=seed)
+        super().__init__(
+            policy,
+            env,  # type: ignore[arg-type]
+            learning_rate=learning_rate,
+            n_steps=n_episodes,
+            gamma=gamma,
+            gae_lambda=1.0,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,  # type: ignore[arg-type]
+            use_sde=False,
+            sde_sample_freq=-1,
+            rollout_buffer_class=EpisodeBuffer,  # type: ignore[arg-type]
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+            supported_action_spaces=(spaces.Discrete, spaces.MultiDiscrete),
+        )
+        self.n_episodes = n_episodes
+        self.baseline = baseline
+        self.baseline_rate = baseline_rate
+        self.normalize_advantage = normalize_advantage
+        self.ep_acquisition_buffer: deque[tuple[float, int]] = deque(maxlen=stats_window_size)
+        if _init_setup_model:
+            self._setup_model()
+
+    # ----------------------------------------------------------------------------- environment
+    def _wrap_base_env(self, env: gym.Env) -> gym.Env:
+        """What a subclass puts around a plain environment before it is vectorised (nothing here)."""
+        return env
+
+    def prepare_env(self, env: GymEnv | str, n_envs: int = 1, seed: int | None = None) -> VecEnv:
+        """
+        Turn an id or an environment into the ``VecEnv`` this algorithm trains and evaluates on.
+
+        :param env: a registered id, a ``gymnasium.Env`` or a ``VecEnv`` (used as it is).
+        :param n_envs: number of copies of an id.
+        :param seed: seed of the copies of an id.
+        :return: the vectorised environment.
+        """
+        if isinstance(env, str):
+            return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=self._wrap_base_env)
+        if isinstance(env, VecEnv):
+            return env
+        return self._wrap_env(self._wrap_base_env(env), self.verbose if hasattr(self, "verbose") else 0)
+
+    # ----------------------------------------------------------------------------- collection
+    def collect_rollouts(  # type: ignore[override]
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        rollout_buffer: EpisodeBuffer,
+        n_rollout_steps: int,
+    ) -> bool:
+        """
+        Collect ``n_rollout_steps`` complete episodes with the current policy (for this algorithm
+        the rollout is counted in episodes; see the class docstring for how they are chosen).
+
+        :param env: the training environment.
+        :param callback: called at every step, and at the start and end of the collection.
+        :param rollout_buffer: the episode buffer to fill.
+        :param n_rollout_steps: the number of complete episodes to collect.
+        :return: False if a callback stopped the training.
+        """
+        self.policy.set_training_mode(False)
+        n_envs = env.num_envs
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        obs = env.reset()
+        state = self.policy.initial_state(n_envs)
+        recording = np.arange(n_envs) < n_rollout_steps
+        n_started = int(recording.sum())
+        task_return = np.zeros(n_envs)
+        acquired = np.zeros(n_envs)
+        length = np.zeros(n_envs, dtype=np.int64)
+        while recording.any():
+            with th.no_grad():
+                actions_t, log_probs_t, state = self.policy.step(obs_as_tensor(obs, self.device), state)  # type: ignore[arg-type]
+            actions = actions_t.cpu().numpy()
+            new_obs, rewards, dones, infos = env.step(self.policy.env_actions(actions))
+            self.num_timesteps += n_envs
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            task_rewards = np.array([info.get("task_reward", r) for info, r in zip(infos, rewards, strict=True)])
+            rollout_buffer.add(obs, actions, rewards, task_rewards, log_probs_t.cpu().numpy())  # type: ignore[arg-type]
+            task_return += task_rewards
+            acquired += self.policy.acquisitions(actions)
+            length += 1
+            for idx in np.flatnonzero(dones):
+                if recording[idx]:
+                    rollout_buffer.end_episode(idx)
+                    self.ep_info_buffer.extend([{"r": task_return[idx], "l": int(length[idx])}])  # type: ignore[union-attr]
+                    self.ep_acquisition_buffer.append((float(acquired[idx]), int(length[idx])))
+                    self._episode_num += 1
+                    recording[idx] = n_started < n_rollout_steps
+                    n_started += int(recording[idx])
+                task_return[idx] = acquired[idx] = length[idx] = 0
+            state = self.policy.reset_state(state, th.as_tensor(dones, device=self.device))
+            obs = new_obs
+        self._last_obs = obs  # type: ignore[assignment]
+        self._last_episode_starts = np.ones(n_envs, dtype=bool)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
+
+    # ----------------------------------------------------------------------------- update
+    def _training_rewards(self, batch: EpisodeBatch) -> np.ndarray:
+        """The rewards the returns are computed from, ``(T, B)``: the environment's, here."""
+        return batch.rewards
+
+    def _advantages(self, returns: np.ndarray, mask: np.ndarray, values: th.Tensor) -> th.Tensor:
+        """``R_t - b_t`` for the chosen baseline (the moving average is updated after it is read)."""
+        if self.baseline == "moving_average":
+            base = self.moving_average(returns.shape[0])[:, None]
+            self.moving_average.update(returns, mask)
+            advantages = th.as_tensor(returns - base, dtype=th.float32, device=self.device)
+        elif self.baseline == "value":
+            advantages = th.as_tensor(returns, dtype=th.float32, device=self.device) - values.detach()
+        else:
+            advantages = th.as_tensor(returns, dtype=th.float32, device=self.device)
+        if self.normalize_advantage:
+            valid = advantages[th.as_tensor(mask, device=self.device)]
+            advantages = (advantages - valid.mean()) / (valid.std() + 1e-8)
+        return advantages
+
+    def train(self) -> None:
+        """One optimizer step of equation (4) on the collected batch of episodes."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        batch = self.rollout_buffer.get()
+        mask_np = batch.mask.cpu().numpy()
+        returns = discounted_returns(self._training_rewards(batch), mask_np, self.gamma)
+        evaluation = self.policy.evaluate_episodes(batch.observations, batch.actions)
+        advantages = self._advantages(returns, mask_np, evaluation.values)
+
+        mask = batch.mask.float()
+        n_steps = mask.sum()
+        policy_loss = -(evaluation.log_prob * advantages * mask).sum() / n_steps
+        entropy = (evaluation.entropy * mask).sum() / n_steps
+        loss = policy_loss - self.ent_coef * entropy
+        returns_t = th.as_tensor(returns, dtype=th.float32, device=self.device)
+        value_loss = (((returns_t - evaluation.values) ** 2) * mask).sum() / n_steps
+        if self.baseline == "value":
+            loss = loss + self.vf_coef * value_loss
+
+        self.policy.optimizer.zero_grad()
+        loss.backward()
+        grad_norm = th.nn.utils.clip_grad_norm_(
+            self.policy.parameters(), self.max_grad_norm if self.max_grad_norm is not None else float("inf")
+        )
+        self.policy.optimizer.step()
+        self._n_updates += 1
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/policy_loss", policy_loss.item())
+        self.logger.record("train/entropy", entropy.item())
+        self.logger.record("train/value_loss", value_loss.item())
+        self.logger.record("train/grad_norm", grad_norm.item())
+        self.logger.record("train/episodes", len(batch.lengths))
+
+    def dump_logs(self, iteration: int = 0) -> None:
+        """Write the SB3 statistics and the acquisition statistics of the last episodes."""
+        if self.ep_acquisition_buffer:
+            acquired = np.array([a for a, _ in self.ep_acquisition_buffer])
+            lengths = np.array([n for _, n in self.ep_acquisition_buffer])
+            self.logger.record("rollout/acquisition_rate", float(acquired.sum() / lengths.sum()))
+            self.logger.record("rollout/ep_acquisitions_mean", safe_mean(acquired))
+        super().dump_logs(iteration)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "ep_acquisition_buffer"]
+
+    def learn(  # type: ignore[override]
+        self: SelfEpisodic,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 1,
+        tb_log_name: str = "",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfEpisodic:
+        """
+        Train for at least ``total_timesteps`` environment steps (whole batches of episodes).
+
+        :param total_timesteps: environment steps to train for.
+        :param callback: callback(s) called at every step.
+        :param log_interval: log every this many updates.
+        :param tb_log_name: name of the TensorBoard run (default: the class name).
+        :param reset_num_timesteps: restart the step counter.
+        :param progress_bar: show a progress bar (tqdm and rich).
+        :return: the trained model.
+        """
+        if reset_num_timesteps:
+            self.ep_acquisition_buffer.clear()
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name or type(self).__name__,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

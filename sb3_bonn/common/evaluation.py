@@ -1,0 +1,64 @@
+"""Evaluation in the paper's terms: task reward and the fraction of steps that acquired y."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.type_aliases import GymEnv
+
+from sb3_bonn.common.episodic import EpisodicPolicyGradient
+
+
+def evaluate(
+    model: EpisodicPolicyGradient,
+    env: GymEnv | str,
+    n_eval_episodes: int = 100,
+    deterministic: bool = False,
+    n_envs: int = 8,
+    seed: int | None = None,
+) -> dict[str, float]:
+    """
+    Run ``n_eval_episodes`` episodes and report them as the paper's Table 1 does (Section 5):
+    the task reward, without the acquisition cost, and ``%obs``.
+
+    :param model: a trained BONN or RPG.
+    :param env: an id, an environment or a ``VecEnv``; an id or an unwrapped environment is
+        wrapped the way the model was trained (same acquisition cost and ``low_level``).
+    :param n_eval_episodes: number of episodes (the authors used 100).
+    :param deterministic: use the most likely choices instead of sampling (the paper samples).
+    :param n_envs: parallel copies of an id.
+    :param seed: seed of the environments and of torch's generator, for a reproducible result.
+    :return: ``reward_mean``, ``reward_std`` (task reward per episode), ``obs_fraction``
+        (acquisitions / steps, averaged over episodes; 1.0 for R-PG), ``acquisitions_mean``
+        and ``length_mean``.
+    """
+    if n_eval_episodes < 1:
+        raise ValueError(f"n_eval_episodes must be >= 1, got {n_eval_episodes}")
+    if seed is not None:
+        th.manual_seed(seed)
+    vec_env = model.prepare_env(env, n_envs=min(n_envs, n_eval_episodes), seed=seed)
+    n = vec_env.num_envs
+    task_return, acquired, length = np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
+    episodes: list[tuple[float, float, int]] = []
+
+    def on_step(local: dict[str, Any], _: dict[str, Any]) -> None:
+        i, info = local["i"], local["info"]
+        task_return[i] += info.get("task_reward", local["reward"])
+        acquired[i] += info.get("acquired", 1)
+        length[i] += 1
+        if local["done"]:
+            episodes.append((float(task_return[i]), float(acquired[i]), int(length[i])))
+            task_return[i] = acquired[i] = length[i] = 0
+
+    evaluate_policy(model, vec_env, n_eval_episodes, deterministic=deterministic, callback=on_step, warn=False)
+    rewards, acquisitions, lengths = (np.array(column) for column in zip(*episodes, strict=True))
+    return {
+        "reward_mean": float(rewards.mean()),
+        "reward_std": float(rewards.std()),
+        "obs_fraction": float((acquisitions / lengths).mean()),
+        "acquisitions_mean": float(acquisitions.mean()),
+        "length_mean": float(lengths.mean()),
+    }

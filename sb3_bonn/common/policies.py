@@ -1,0 +1,181 @@
+"""The contract between a recurrent policy and the episode-batch policy gradient."""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
+from stable_baselines3.common.type_aliases import Schedule
+
+TensorObs = th.Tensor | dict[str, th.Tensor]
+RecurrentState = tuple[th.Tensor, ...]
+
+
+class EpisodeEvaluation(NamedTuple):
+    """
+    What a policy says of a padded batch of whole episodes, each field ``(T, B)``.
+
+    :param log_prob: log-probability of the recorded action at each step (for BONN, of
+        ``sigma_t`` and ``a_t`` together).
+    :param entropy: entropy of the policy's choices at each step.
+    :param values: the learned value baseline at each step (an A2C-style critic on the
+        recurrent state); it must not depend on the action of its own step.
+    """
+
+    log_prob: th.Tensor
+    entropy: th.Tensor
+    values: th.Tensor
+
+
+class EpisodicRecurrentPolicy(BasePolicy):
+    """
+    Base of the recurrent policies that the episode-batch policy gradient trains.
+
+    A subclass builds its networks, sets ``state_sizes``, calls :meth:`_make_optimizer`, and
+    implements :meth:`step` (one time step of ``n`` environments, used to act) and
+    :meth:`evaluate_episodes` (a whole padded batch, used to learn). :meth:`predict` follows
+    SB3's recurrent contract (that of sb3-contrib's ``RecurrentPPO``), so ``evaluate_policy``
+    and ``EvalCallback`` work unchanged.
+
+    :param observation_space: observation space.
+    :param action_space: action space of the environment.
+    :param lr_schedule: learning-rate schedule (its initial value sets the optimizer).
+    :param use_sde: must be False (for the ``OnPolicyAlgorithm`` protocol).
+    :param features_extractor_class: the features extractor of the observation.
+    :param features_extractor_kwargs: its keyword arguments.
+    :param normalize_images: whether to divide image observations by 255.
+    :param optimizer_class: the optimizer, Adam by default (Section 5.1).
+    :param optimizer_kwargs: its keyword arguments, without the learning rate.
+    """
+
+    state_sizes: tuple[int, ...]
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        use_sde: bool = False,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        if use_sde:
+            raise ValueError("state-dependent exploration is for continuous actions; these policies act in discrete spaces")
+        super().__init__(
+            observation_space,
+            action_space,
+            features_extractor_class,
+            features_extractor_kwargs,
+            normalize_images=normalize_images,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+        )
+
+    def _make_optimizer(self, lr_schedule: Schedule) -> None:
+        """Create the optimizer over every parameter, once the networks exist."""
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def initial_state(self, n_envs: int) -> RecurrentState:
+        """The recurrent state at the start of an episode: zeros, one tensor per entry of ``state_sizes``."""
+        return tuple(th.zeros(n_envs, size, device=self.device) for size in self.state_sizes)
+
+    @staticmethod
+    def reset_state(state: RecurrentState, episode_starts: th.Tensor) -> RecurrentState:
+        """Zero the state of the environments whose episode starts now (``episode_starts`` is ``(n,)``)."""
+        keep = (1.0 - episode_starts.float()).unsqueeze(-1)
+        return tuple(s * keep for s in state)
+
+    @abstractmethod
+    def step(
+        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False
+    ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
+        """
+        Act at one time step in ``n`` environments.
+
+        :param obs: the observations, batch first (``n``).
+        :param state: the recurrent state after the previous step.
+        :param deterministic: take the most likely choices instead of sampling.
+        :return: the recorded actions ``(n, k)`` int64 (the environment action first, see
+            :meth:`env_actions`), their log-probabilities ``(n,)`` and the new state.
+        """
+
+    @abstractmethod
+    def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
+        """
+        Replay a padded batch of whole episodes from the initial state, with gradients.
+
+        :param obs: observations ``(T, B, ...)``.
+        :param actions: the recorded actions ``(T, B, k)``.
+        :return: log-probabilities, entropies and values, each ``(T, B)``. Padding after an
+            episode's end holds values that the caller masks out.
+        """
+
+    def env_actions(self, actions: np.ndarray) -> np.ndarray:
+        """The environment's part of recorded actions ``(n, k)``: what ``VecEnv.step`` takes."""
+        if isinstance(self.action_space, spaces.Discrete):
+            return actions[:, 0]
+        assert isinstance(self.action_space, spaces.MultiDiscrete)
+        return actions[:, : len(self.action_space.nvec)]
+
+    def acquisitions(self, actions: np.ndarray) -> np.ndarray:
+        """Whether each recorded action used the costly observation ``y``; a plain recurrent policy always does."""
+        return np.ones(actions.shape[:-1], dtype=np.float64)
+
+    def _features(self, obs: TensorObs, lead_dims: int) -> th.Tensor:
+        """
+        Features of observations with ``lead_dims`` batch axes in front (1 for ``(n, ...)``,
+        2 for ``(T, B, ...)``), through SB3's preprocessing and the features extractor.
+        """
+        first = next(iter(obs.values())) if isinstance(obs, dict) else obs
+        lead = first.shape[:lead_dims]
+        if isinstance(obs, dict):
+            flat: TensorObs = {k: v.flatten(0, lead_dims - 1) for k, v in obs.items()}
+        else:
+            flat = obs.flatten(0, lead_dims - 1)
+        return self.extract_features(flat, self.features_extractor).reshape(*lead, -1)
+
+    def _predict(  # type: ignore[override]
+        self, observation: TensorObs, state: RecurrentState, episode_starts: th.Tensor, deterministic: bool = False
+    ) -> tuple[th.Tensor, RecurrentState]:
+        actions, _, state = self.step(observation, self.reset_state(state, episode_starts), deterministic)
+        return actions, state
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """
+        Act from an observation and the recurrent state, as SB3's recurrent policies do.
+
+        :param observation: the observation (batched or not).
+        :param state: the state returned by the previous call, ``None`` at the first one.
+        :param episode_start: which environments start an episode now (their state is reset).
+        :param deterministic: take the most likely choices instead of sampling.
+        :return: the environment actions and the next state (a tuple of ``(n, size)`` arrays).
+        """
+        self.set_training_mode(False)
+        obs_tensor, vectorized_env = self.obs_to_tensor(observation)
+        first = next(iter(obs_tensor.values())) if isinstance(obs_tensor, dict) else obs_tensor
+        n_envs = first.shape[0]
+        with th.no_grad():
+            if state is None:
+                states = self.initial_state(n_envs)
+            else:
+                states = tuple(th.as_tensor(s, dtype=th.float32, device=self.device) for s in state)
+            starts = th.zeros(n_envs) if episode_start is None else th.as_tensor(episode_start, dtype=th.float32)
+            actions, states = self._predict(obs_tensor, states, starts.to(self.device), deterministic)
+        env_actions = self.env_actions(actions.cpu().numpy())
+        if not vectorized_env:
+            env_actions = env_actions.squeeze(axis=0)
+        return env_actions, tuple(s.cpu().numpy() for s in states)

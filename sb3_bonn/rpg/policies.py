@@ -1,0 +1,108 @@
+"""The recurrent policy of the R-PG baseline (Section 2.2 of the paper)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+from sb3_bonn.common.distributions import categorical_log_prob_entropy, sample_categorical
+from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, RecurrentState, TensorObs
+
+
+class GruPolicy(EpisodicRecurrentPolicy):
+    """
+    A GRU over the full observation at every step, ``h_t = gru(relu(W o_t), h_{t-1})`` and
+    ``a_t ~ softmax(f_act(h_t))``: the recurrent policy gradient (R-PG) that the paper compares
+    BONN to. It is BONN with an acquisition at every step and no option model.
+
+    :param observation_space: observation space (``Box``, ``Discrete`` or a flat ``Dict``).
+    :param action_space: a ``Discrete`` action space.
+    :param lr_schedule: learning-rate schedule.
+    :param n_repr: size of the linear + relu representation of the observation (0: none).
+    :param n_gru: size of the GRU state.
+    :param use_sde: must be False.
+    :param features_extractor_class: how the observation is flattened (``CombinedExtractor``
+        is used for a ``Dict`` observation when this is left to ``FlattenExtractor``).
+    :param features_extractor_kwargs: its keyword arguments.
+    :param normalize_images: whether to divide image observations by 255.
+    :param optimizer_class: the optimizer.
+    :param optimizer_kwargs: its keyword arguments.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        n_repr: int = 16,
+        n_gru: int = 16,
+        use_sde: bool = False,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        if not isinstance(action_space, spaces.Discrete):
+            raise TypeError(f"GruPolicy needs a Discrete action space, got {action_space}")
+        if n_repr < 0 or n_gru < 1:
+            raise ValueError(f"GruPolicy needs n_repr >= 0 and n_gru >= 1, got n_repr={n_repr}, n_gru={n_gru}")
+        if isinstance(observation_space, spaces.Dict) and features_extractor_class is FlattenExtractor:
+            features_extractor_class = CombinedExtractor
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            use_sde=use_sde,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            normalize_images=normalize_images,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+        )
+        self.n_repr = n_repr
+        self.n_gru = n_gru
+        self.state_sizes = (n_gru,)
+        self.features_extractor = self.make_features_extractor()
+        n_features = self.features_extractor.features_dim
+        self.repr_net = nn.Sequential(nn.Linear(n_features, n_repr), nn.ReLU()) if n_repr else nn.Identity()
+        self.gru = nn.GRU(n_repr or n_features, n_gru)
+        self.action_net = nn.Linear(n_gru, int(action_space.n))
+        self.value_net = nn.Linear(n_gru, 1)
+        self._make_optimizer(lr_schedule)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            n_repr=self.n_repr,
+            n_gru=self.n_gru,
+            features_extractor_class=self.features_extractor_class,
+            features_extractor_kwargs=self.features_extractor_kwargs,
+            optimizer_class=self.optimizer_class,
+            optimizer_kwargs=self.optimizer_kwargs,
+        )
+        return data
+
+    def step(
+        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False
+    ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
+        inputs = self.repr_net(self._features(obs, lead_dims=1))
+        _, h = self.gru(inputs.unsqueeze(0), state[0].unsqueeze(0))
+        h = h.squeeze(0)
+        logits = self.action_net(h)
+        action = sample_categorical(logits, deterministic)
+        log_prob, _ = categorical_log_prob_entropy(logits, action)
+        return action.unsqueeze(-1), log_prob, (h,)
+
+    def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
+        # Every step observes, so the whole batch goes through one GRU call; padding comes after
+        # an episode's end and cannot reach its earlier steps.
+        inputs = self.repr_net(self._features(obs, lead_dims=2))
+        hidden, _ = self.gru(inputs)
+        log_prob, entropy = categorical_log_prob_entropy(self.action_net(hidden), actions[..., 0])
+        return EpisodeEvaluation(log_prob, entropy, self.value_net(hidden).squeeze(-1))
