@@ -11,4 +11,4 @@ from sb3_bonn.rpg import RPG, GruPolicy
 
 __version__ = "0.1.0"
 
-__all__ = ["BONN", "RPG", "AcquisitionWrapper", "BonnPolicy", "GruPolicy", "evaluate", "__version__"]
+__all__ = ["BONN", "RPG", "AcquisitionWrapper", "BonnPolicy", "GruPolicy", "__version__", "evaluate"]

@@ -1,2 +1,228 @@
-def main() -> None:
-    raise SystemExit("not yet")
+"""The ``sb3-bonn`` command line: train and evaluate BONN and R-PG, hyperparameters from YAML."""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import torch as th
+import yaml
+from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.utils import LinearSchedule
+
+from sb3_bonn.bonn import BONN
+from sb3_bonn.common.episodic import EpisodicPolicyGradient
+from sb3_bonn.common.evaluation import evaluate
+from sb3_bonn.rpg import RPG
+
+ALGOS: dict[str, type[EpisodicPolicyGradient]] = {"bonn": BONN, "rpg": RPG}
+DEFAULT_POLICY = {"bonn": "BonnPolicy", "rpg": "GruPolicy"}
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "benchmarks" / "hyperparams"
+DEFAULT_TIMESTEPS = 1_000_000
+
+
+def parse_low_level(values: Sequence[str] | None) -> list[int] | list[str] | None:
+    """``--low-level`` values: indices when they are all integers, keys otherwise."""
+    if not values:
+        return None
+    try:
+        return [int(v) for v in values]
+    except ValueError:
+        return list(values)
+
+
+def _policy_kwargs(value: Any) -> dict[str, Any]:
+    """rl-zoo3 writes ``policy_kwargs`` as a string ``"dict(...)"``; accept that or a mapping."""
+    if isinstance(value, dict):
+        return dict(value)
+    node = ast.parse(str(value), mode="eval").body
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+        return {kw.arg: ast.literal_eval(kw.value) for kw in node.keywords if kw.arg is not None}
+    literal = ast.literal_eval(node)
+    if not isinstance(literal, dict):
+        raise ValueError(f"policy_kwargs must be a dict, got {value!r}")
+    return literal
+
+
+def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
+    """
+    The hyperparameters of ``algo`` on ``env_id`` from an rl-zoo3 style YAML file keyed by env id.
+
+    :param algo: ``"bonn"`` or ``"rpg"``.
+    :param env_id: the environment id.
+    :param path: a YAML file, or a folder holding ``<algo>.yml`` (default: ``benchmarks/hyperparams``).
+    :return: constructor keywords, plus ``n_timesteps`` and ``policy`` when the file sets them;
+        empty when the file has no entry for the environment.
+    """
+    path = Path(path) if path is not None else HYPERPARAMS_DIR
+    if path.is_dir():
+        path = path / f"{algo}.yml"
+    if not path.exists():
+        return {}
+    entries = yaml.safe_load(path.read_text()) or {}
+    params = dict(entries.get(env_id) or {})
+    if "policy_kwargs" in params:
+        params["policy_kwargs"] = _policy_kwargs(params["policy_kwargs"])
+    rate = params.get("learning_rate")
+    if isinstance(rate, str):
+        # rl-zoo3's notation for a rate that decays linearly to zero over the training.
+        if not rate.startswith("lin_"):
+            raise ValueError(f"learning_rate must be a number or 'lin_<number>', got {rate!r}")
+        params["learning_rate"] = LinearSchedule(float(rate[4:]), 0.0, 1.0)
+    return params
+
+
+def train(
+    algo: str,
+    env_id: str,
+    timesteps: int | None = None,
+    seed: int | None = None,
+    acquisition_cost: float | None = None,
+    low_level: list[int] | list[str] | None = None,
+    n_envs: int | None = None,
+    tensorboard_log: str | None = None,
+    hyperparams: str | Path | None = None,
+    overrides: dict[str, Any] | None = None,
+    progress_bar: bool = False,
+) -> EpisodicPolicyGradient:
+    """
+    Build a model from the YAML hyperparameters and the given overrides, and train it.
+
+    :param algo: ``"bonn"`` or ``"rpg"``.
+    :param env_id: the environment id.
+    :param timesteps: training steps (default: the file's ``n_timesteps``).
+    :param seed: the seed.
+    :param acquisition_cost: lambda (BONN only).
+    :param low_level: what goes to ``x`` (BONN only).
+    :param n_envs: parallel environments.
+    :param tensorboard_log: TensorBoard folder.
+    :param hyperparams: a YAML file or folder (see :func:`load_hyperparams`).
+    :param overrides: further constructor keywords, applied last.
+    :param progress_bar: show a progress bar.
+    :return: the trained model.
+    """
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}: choose from {sorted(ALGOS)}")
+    params = load_hyperparams(algo, env_id, hyperparams)
+    n_timesteps = int(timesteps if timesteps is not None else params.pop("n_timesteps", DEFAULT_TIMESTEPS))
+    params.pop("n_timesteps", None)
+    policy = params.pop("policy", DEFAULT_POLICY[algo])
+    flags = {"n_envs": n_envs, "seed": seed, "tensorboard_log": tensorboard_log}
+    if algo == "bonn":
+        flags.update(acquisition_cost=acquisition_cost, low_level=low_level)
+    elif acquisition_cost is not None or low_level is not None:
+        raise ValueError("--acquisition-cost and --low-level are for BONN: R-PG observes everything")
+    params.update({k: v for k, v in flags.items() if v is not None})
+    params.update(overrides or {})
+    if n_timesteps < 1:
+        raise ValueError(f"timesteps must be >= 1, got {n_timesteps}")
+    model = ALGOS[algo](policy, env_id, **params)
+    return model.learn(n_timesteps, progress_bar=progress_bar)
+
+
+def load_model(path: str | Path) -> EpisodicPolicyGradient:
+    """Load a saved BONN or RPG, whichever the file holds."""
+    data, _, _ = load_from_zip_file(path, load_data=True)
+    assert data is not None
+    policy_class = data["policy_class"]
+    for cls in ALGOS.values():
+        if any(policy_class is alias for alias in cls.policy_aliases.values()):
+            return cls.load(path)
+    raise ValueError(f"{path} holds a {policy_class.__name__}, which is neither a BONN nor an RPG policy")
+
+
+def format_result(result: dict[str, float]) -> str:
+    """A readable table of an evaluation."""
+    width = max(len(k) for k in result)
+    return "\n".join(f"{k:<{width}}  {v:10.3f}" for k, v in result.items())
+
+
+def _add_low_level(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--low-level", nargs="+", metavar="KEY_OR_INDEX", help="observation keys or indices that go to x (default: blind)"
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sb3-bonn", description=__doc__)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for these networks)")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    tr = sub.add_parser("train", help="train BONN or R-PG")
+    tr.add_argument("--algo", choices=sorted(ALGOS), required=True)
+    tr.add_argument("--env", required=True, help="environment id")
+    tr.add_argument("--acquisition-cost", type=float, help="lambda, the cost of acquiring y (BONN)")
+    _add_low_level(tr)
+    tr.add_argument("--n-envs", type=int)
+    tr.add_argument("--timesteps", type=int, help="training steps (default: the hyperparameter file's n_timesteps)")
+    tr.add_argument("--seed", type=int)
+    tr.add_argument("--tensorboard-log", help="TensorBoard log folder")
+    tr.add_argument("--save", help="where to save the trained model (.zip)")
+    tr.add_argument("--hyperparams", help="a YAML file or a folder of <algo>.yml (default: benchmarks/hyperparams)")
+    tr.add_argument("--eval-episodes", type=int, default=100, help="episodes of the final evaluation (0: none)")
+    tr.add_argument("--progress-bar", action="store_true")
+
+    ev = sub.add_parser("eval", help="evaluate a saved model")
+    ev.add_argument("path", help="a model saved by `sb3-bonn train --save`")
+    ev.add_argument("--env", required=True, help="environment id")
+    _add_low_level(ev)
+    ev.add_argument("--episodes", type=int, default=100)
+    ev.add_argument("--deterministic", action="store_true")
+    ev.add_argument("--seed", type=int)
+    ev.add_argument("--json", action="store_true", help="print the result as one JSON line")
+    return parser
+
+
+def _check_low_level(model: EpisodicPolicyGradient, low_level: list[int] | list[str] | None) -> None:
+    """``eval --low-level`` must name the split the model was trained with, which evaluation reuses."""
+    if low_level is None:
+        return
+    if not isinstance(model, BONN):
+        raise ValueError("--low-level is for BONN models: R-PG observes everything")
+    if low_level != model.low_level:
+        raise ValueError(f"the model was trained with low_level={model.low_level}, not {low_level}")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point of ``sb3-bonn``."""
+    args = build_parser().parse_args(argv)
+    th.set_num_threads(args.threads)
+    try:
+        if args.command == "train":
+            start = time.perf_counter()
+            model = train(
+                args.algo,
+                args.env,
+                timesteps=args.timesteps,
+                seed=args.seed,
+                acquisition_cost=args.acquisition_cost,
+                low_level=parse_low_level(args.low_level),
+                n_envs=args.n_envs,
+                tensorboard_log=args.tensorboard_log,
+                hyperparams=args.hyperparams,
+                progress_bar=args.progress_bar,
+            )
+            print(f"trained {args.algo} on {args.env}: {model.num_timesteps} steps in {time.perf_counter() - start:.1f} s")
+            if args.save:
+                model.save(args.save)
+                print(f"saved to {args.save}")
+            if args.eval_episodes > 0:
+                print(format_result(evaluate(model, args.env, n_eval_episodes=args.eval_episodes, seed=args.seed)))
+        elif args.command == "eval":
+            model = load_model(args.path)
+            _check_low_level(model, parse_low_level(args.low_level))
+            result = evaluate(model, args.env, n_eval_episodes=args.episodes, deterministic=args.deterministic, seed=args.seed)
+            print(json.dumps(result) if args.json else format_result(result))
+    except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError) as error:
+        print(f"sb3-bonn: error: {error}", file=sys.stderr)
+        raise SystemExit(2) from error
+
+
+if __name__ == "__main__":
+    main()

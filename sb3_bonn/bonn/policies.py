@@ -174,5 +174,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         decision_in = self._decision_inputs(th.stack(h_prev_seq), x_repr)
         log_p_sigma, ent_sigma = bernoulli_log_prob_entropy(self.acquisition_net(decision_in).squeeze(-1), sigma)
         log_p_action, ent_action = categorical_log_prob_entropy(self.action_net(th.stack(h_seq)), actions[..., 1])
-        values = self.value_net(decision_in).squeeze(-1)
+        # The critic reads the recurrent state without shaping it: returns are large next to the
+        # log-probabilities, and a shared gradient would let the value loss drive the policy.
+        values = self.value_net(decision_in.detach()).squeeze(-1)
         return EpisodeEvaluation(log_p_sigma + log_p_action, ent_sigma + ent_action, values)

@@ -263,9 +263,12 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
 
         self.policy.optimizer.zero_grad()
         loss.backward()
-        grad_norm = th.nn.utils.clip_grad_norm_(
-            self.policy.parameters(), self.max_grad_norm if self.max_grad_norm is not None else float("inf")
-        )
+        # The critic is clipped on its own: its loss is on the scale of squared returns and would
+        # otherwise take the whole norm budget from the policy.
+        max_norm = self.max_grad_norm if self.max_grad_norm is not None else float("inf")
+        critic = set(self.policy.value_net.parameters())
+        grad_norm = th.nn.utils.clip_grad_norm_([p for p in self.policy.parameters() if p not in critic], max_norm)
+        th.nn.utils.clip_grad_norm_(list(critic), max_norm)
         self.policy.optimizer.step()
         self._n_updates += 1
 

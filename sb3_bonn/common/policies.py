@@ -36,7 +36,9 @@ class EpisodicRecurrentPolicy(BasePolicy):
     """
     Base of the recurrent policies that the episode-batch policy gradient trains.
 
-    A subclass builds its networks, sets ``state_sizes``, calls :meth:`_make_optimizer`, and
+    A subclass builds its networks (``value_net`` among them, the critic of the learned value
+    baseline, which the algorithm clips apart), sets ``state_sizes``, calls
+    :meth:`_make_optimizer`, and
     implements :meth:`step` (one time step of ``n`` environments, used to act) and
     :meth:`evaluate_episodes` (a whole padded batch, used to learn). :meth:`predict` follows
     SB3's recurrent contract (that of sb3-contrib's ``RecurrentPPO``), so ``evaluate_policy``
@@ -54,6 +56,7 @@ class EpisodicRecurrentPolicy(BasePolicy):
     """
 
     state_sizes: tuple[int, ...]
+    value_net: th.nn.Module
 
     def __init__(
         self,

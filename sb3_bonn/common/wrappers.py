@@ -20,7 +20,7 @@ def _flat_bounds(space: spaces.Space) -> tuple[np.ndarray, np.ndarray]:
     return flat.low.astype(np.float32), flat.high.astype(np.float32)
 
 
-class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int]):
+class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int], gym.utils.RecordConstructorArgs):
     """
     Turn an environment into the budgeted problem of BONN (Section 3 of the paper).
 
@@ -57,7 +57,9 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         if acquisition_cost < 0:
             raise ValueError(f"acquisition_cost must be >= 0, got {acquisition_cost}")
         self._x_select, self._y_select, x_low, x_high, y_low, y_high = self._split(env.observation_space, low_level)
-        super().__init__(env)
+        # Recorded so that gymnasium can rebuild the wrapped environment from its spec.
+        gym.utils.RecordConstructorArgs.__init__(self, acquisition_cost=acquisition_cost, low_level=low_level)
+        gym.Wrapper.__init__(self, env)
         self.acquisition_cost = float(acquisition_cost)
         self.low_level = None if low_level is None else list(low_level)
         self.n_actions = int(env.action_space.n)
@@ -76,9 +78,7 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         self.action_space = spaces.MultiDiscrete([2, self.n_actions])
 
     @staticmethod
-    def _split(
-        space: spaces.Space, low_level: LowLevel
-    ) -> tuple[Any, Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _split(space: spaces.Space, low_level: LowLevel) -> tuple[Any, Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """
         Validate ``low_level`` against ``space`` and return how to cut an observation into x and y.
 

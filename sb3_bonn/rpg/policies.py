@@ -105,4 +105,5 @@ class GruPolicy(EpisodicRecurrentPolicy):
         inputs = self.repr_net(self._features(obs, lead_dims=2))
         hidden, _ = self.gru(inputs)
         log_prob, entropy = categorical_log_prob_entropy(self.action_net(hidden), actions[..., 0])
-        return EpisodeEvaluation(log_prob, entropy, self.value_net(hidden).squeeze(-1))
+        # The critic reads the state without shaping it (see BonnPolicy).
+        return EpisodeEvaluation(log_prob, entropy, self.value_net(hidden.detach()).squeeze(-1))

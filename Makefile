@@ -1,0 +1,38 @@
+# `make install` sets up .venv (the CPU build of torch first, pinned, so no CUDA build is pulled in);
+# `make test` and `make demo` start with it.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+TORCH := torch==2.13.0
+STAMP := $(VENV)/.installed
+
+.PHONY: install test demo lint bench-speed bench-cartpole clean
+
+install: $(STAMP)
+
+$(STAMP): setup.cfg pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet "$(TORCH)"
+	$(PY) -m pip install --quiet -e ".[tests,benchmarks]" "$(TORCH)"
+	touch $(STAMP)
+
+test: install
+	$(VENV)/bin/ruff check .
+	$(PY) -m pytest -q tests
+
+lint: install
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+demo: install
+	$(PY) benchmarks/cartpole.py --seeds 1 --workers 2 --out benchmarks/results/demo
+
+bench-speed: install
+	$(PY) benchmarks/speed.py --n-envs 8 --timesteps 100000 --rounds 3 --recurrent-ppo
+
+bench-cartpole: install
+	$(PY) benchmarks/cartpole.py --seeds 5 --workers 2
+
+clean:
+	rm -rf $(VENV) *.egg-info .pytest_cache .ruff_cache

@@ -1,0 +1,244 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
+from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
+
+
+def collect(model) -> None:
+    """One collection of the model's episode batch, with the current parameters."""
+    _, callback = model._setup_learn(10_000, None)
+    assert model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_episodes)
+
+
+def make(algo: str, **kwargs):
+    if algo == "bonn":
+        return BONN("BonnPolicy", "CartPole-v1", acquisition_cost=0.5, **kwargs)
+    return RPG("GruPolicy", "CartPole-v1", **kwargs)
+
+
+def test_discounted_returns_by_hand() -> None:
+    rewards = np.array([[1.0, 1.0], [2.0, 1.0], [3.0, 7.0]])
+    mask = np.array([[True, True], [True, True], [True, False]])
+    returns = discounted_returns(rewards, mask, gamma=0.5)
+    # Episode 0: 1 + .5*2 + .25*3, 2 + .5*3, 3. Episode 1 ends after two steps: the 7 is padding.
+    np.testing.assert_allclose(returns, [[2.75, 1.5], [3.5, 1.0], [3.0, 0.0]])
+
+
+def test_moving_average_baseline_by_hand() -> None:
+    baseline = MovingAverageBaseline(rate=0.25)
+    np.testing.assert_array_equal(baseline(3), [0, 0, 0])
+    baseline.update(np.array([[4.0, 2.0], [1.0, 0.0]]), np.array([[True, True], [True, False]]))
+    np.testing.assert_allclose(baseline(3), [3.0, 1.0, 0.0])  # first visits initialise
+    baseline.update(np.array([[7.0], [5.0], [2.0]]), np.array([[True], [True], [True]]))
+    np.testing.assert_allclose(baseline(3), [0.75 * 3 + 0.25 * 7, 0.75 * 1 + 0.25 * 5, 2.0])
+    with pytest.raises(ValueError, match="rate"):
+        MovingAverageBaseline(rate=0.0)
+
+
+@pytest.mark.parametrize("algo", ["bonn", "rpg"])
+@pytest.mark.parametrize("n_envs", [1, 3])
+def test_episodes_are_whole_and_log_probs_recomputed(algo: str, n_envs: int) -> None:
+    model = make(algo, n_episodes=5, n_envs=n_envs, seed=1)
+    collect(model)
+    batch = model.rollout_buffer.get()
+    assert len(batch.lengths) == 5
+    with th.no_grad():
+        evaluation = model.policy.evaluate_episodes(batch.observations, batch.actions)
+    mask = batch.mask
+    np.testing.assert_allclose(evaluation.log_prob[mask].numpy(), batch.log_probs[mask].numpy(), atol=1e-5)
+    np.testing.assert_array_equal(sorted(batch.lengths), sorted(e["l"] for e in model.ep_info_buffer))
+    if algo == "bonn":
+        # Each recorded episode starts at a reset: no previous action in x at t = 0, one after.
+        x = batch.observations["x"]
+        assert th.all(x[0] == 0)
+        assert th.all(x[1:][mask[1:]].sum(-1) == 1)
+        # CartPole pays 1 per step: the task return is the length even though sigma was charged.
+        np.testing.assert_allclose(batch.task_rewards.sum(0), batch.lengths)
+        sigma = batch.actions[..., 0].numpy() * batch.mask.numpy()
+        np.testing.assert_allclose(batch.rewards.sum(0), batch.lengths - 0.5 * sigma.sum(0))
+
+
+@pytest.mark.parametrize("baseline", ["none", "moving_average", "value"])
+def test_policy_loss_by_hand(baseline: str) -> None:
+    model = make("bonn", n_episodes=4, n_envs=2, seed=2, baseline=baseline, gamma=0.9)
+    model.moving_average.update(np.full((500, 1), 3.0), np.ones((500, 1), dtype=bool))
+    collect(model)
+    batch = model.rollout_buffer.get()
+    mask = batch.mask.numpy()
+    returns = np.zeros_like(batch.rewards)
+    for b, length in enumerate(batch.lengths):  # the return-to-go, written out
+        for t in range(length):
+            returns[t, b] = sum(0.9 ** (k - t) * batch.rewards[k, b] for k in range(t, length))
+    with th.no_grad():
+        values = model.policy.evaluate_episodes(batch.observations, batch.actions).values.numpy()
+    base = {"none": 0.0, "moving_average": 3.0, "value": values}[baseline]
+    expected = -(batch.log_probs.numpy() * (returns - base) * mask).sum() / mask.sum()
+    model.train()
+    assert model.logger.name_to_value["train/policy_loss"] == pytest.approx(expected, rel=1e-4)
+
+
+def test_training_changes_parameters_and_logs() -> None:
+    model = make("bonn", n_episodes=4, n_envs=2, seed=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(200)
+    assert model._n_updates >= 1
+    changed = [not th.equal(a, b) for a, b in zip(before, model.policy.parameters(), strict=True)]
+    assert any(changed)
+    assert model.num_timesteps >= 200
+
+
+@pytest.mark.parametrize("algo", ["bonn", "rpg"])
+def test_seeded_runs_are_reproducible(algo: str) -> None:
+    runs = []
+    for _ in range(2):
+        model = make(algo, n_episodes=4, n_envs=2, seed=7)
+        model.learn(600)
+        runs.append((th.nn.utils.parameters_to_vector(model.policy.parameters()), [e["r"] for e in model.ep_info_buffer]))
+    assert th.equal(runs[0][0], runs[1][0])
+    assert runs[0][1] == runs[1][1]
+    other = make(algo, n_episodes=4, n_envs=2, seed=8)
+    other.learn(600)
+    assert not th.equal(runs[0][0], th.nn.utils.parameters_to_vector(other.policy.parameters()))
+
+
+PREDICT = """
+import json, sys, numpy as np, torch as th
+from sb3_bonn import {cls}
+model = {cls}.load(sys.argv[1])
+env = model.prepare_env("CartPole-v1", n_envs=2, seed=3)
+obs, state, starts, out = env.reset(), None, np.ones(2, dtype=bool), []
+th.manual_seed(0)
+for _ in range(30):
+    action, state = model.predict(obs, state=state, episode_start=starts, deterministic=False)
+    obs, _, starts, _ = env.step(action)
+    out.append(action.tolist())
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.parametrize(("algo", "cls"), [("bonn", "BONN"), ("rpg", "RPG")])
+def test_save_load_in_a_fresh_process(tmp_path: Path, algo: str, cls: str) -> None:
+    model = make(algo, n_episodes=4, n_envs=2, seed=0, policy_kwargs={"n_gru": 7})
+    model.learn(300)
+    path = tmp_path / "model.zip"
+    model.save(path)
+    script = tmp_path / "predict.py"
+    script.write_text(PREDICT.format(cls=cls))
+    runs = [
+        subprocess.run([sys.executable, str(script), str(path)], capture_output=True, text=True, check=True) for _ in range(2)
+    ]
+    here = json.loads(runs[0].stdout)
+    assert here == json.loads(runs[1].stdout)
+    # The loaded model is the saved one: the same predictions as the model in memory.
+    env = model.prepare_env("CartPole-v1", n_envs=2, seed=3)
+    obs, state, starts, mine = env.reset(), None, np.ones(2, dtype=bool), []
+    th.manual_seed(0)
+    for _ in range(30):
+        action, state = model.predict(obs, state=state, episode_start=starts, deterministic=False)
+        obs, _, starts, _ = env.step(action)
+        mine.append(action.tolist())
+    assert mine == here
+    loaded = type(model).load(path)
+    assert loaded.policy.n_gru == 7
+    if algo == "bonn":
+        assert loaded.acquisition_cost == 0.5
+        np.testing.assert_array_equal(loaded.moving_average(50), model.moving_average(50))
+
+
+def test_tensorboard_logs_task_reward_and_acquisitions(tmp_path: Path) -> None:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    model = BONN(
+        "BonnPolicy", "CartPole-v1", acquisition_cost=10.0, n_episodes=4, n_envs=2, seed=0, tensorboard_log=str(tmp_path)
+    )
+    model.learn(1500, progress_bar=True)
+    (run,) = list(tmp_path.iterdir())
+    events = EventAccumulator(str(run))
+    events.Reload()
+    tags = set(events.Tags()["scalars"])
+    expected = {
+        "rollout/ep_rew_mean",
+        "rollout/acquisition_rate",
+        "rollout/ep_acquisitions_mean",
+        "time/fps",
+        "train/policy_loss",
+        "train/entropy",
+        "train/acquisition_cost",
+    }
+    assert expected <= tags
+    # With lambda = 10 the budgeted return would be negative; the logged one is CartPole's own.
+    assert all(e.value > 0 for e in events.Scalars("rollout/ep_rew_mean"))
+    rates = [e.value for e in events.Scalars("rollout/acquisition_rate")]
+    assert all(0.0 <= r <= 1.0 for r in rates)
+
+
+def test_cost_warmup_scales_lambda() -> None:
+    model = make("bonn", cost_warmup=0.5)
+    model._current_progress_remaining = 1.0
+    assert model.current_acquisition_cost() == 0.0
+    model._current_progress_remaining = 0.75
+    assert model.current_acquisition_cost() == pytest.approx(0.25)
+    model._current_progress_remaining = 0.2
+    assert model.current_acquisition_cost() == pytest.approx(0.5)
+
+
+def test_evaluate_counts_acquisitions_and_task_reward() -> None:
+    model = BONN("BonnPolicy", "CartPole-v1", acquisition_cost=10.0, seed=0)
+    for bias, fraction in [(50.0, 1.0), (-50.0, 0.0)]:
+        th.nn.init.constant_(model.policy.acquisition_net.bias, bias)
+        result = evaluate(model, "CartPole-v1", n_eval_episodes=6, n_envs=3, seed=0)
+        assert result["obs_fraction"] == fraction
+        assert result["acquisitions_mean"] == pytest.approx(fraction * result["length_mean"])
+        assert result["reward_mean"] == pytest.approx(result["length_mean"])  # CartPole: +1 per step, no cost
+    rpg = RPG("GruPolicy", "CartPole-v1", seed=0)
+    result = evaluate(rpg, gym.make("CartPole-v1"), n_eval_episodes=4)
+    assert result["obs_fraction"] == 1.0
+    assert set(result) == {"reward_mean", "reward_std", "obs_fraction", "acquisitions_mean", "length_mean"}
+    with pytest.raises(ValueError, match="n_eval_episodes"):
+        evaluate(rpg, "CartPole-v1", n_eval_episodes=0)
+
+
+def test_wrapped_environments_are_used_as_they_are() -> None:
+    vec = make_vec_env(
+        "CartPole-v1", n_envs=2, wrapper_class=AcquisitionWrapper, wrapper_kwargs={"acquisition_cost": 0.25, "low_level": [0]}
+    )
+    model = BONN("BonnPolicy", vec)
+    assert model.acquisition_cost == 0.25
+    assert model.low_level == [0]
+    assert model.env is vec
+    single = BONN("BonnPolicy", AcquisitionWrapper(gym.make("CartPole-v1"), 0.75), acquisition_cost=0.75)
+    assert single.acquisition_cost == 0.75
+    raw = BONN("BonnPolicy", gym.make("CartPole-v1"), acquisition_cost=2.0, low_level=[1, 3])
+    assert raw.env.get_attr("acquisition_cost") == [2.0]
+
+
+@pytest.mark.parametrize(
+    ("build", "error", "match"),
+    [
+        (
+            lambda: BONN("BonnPolicy", AcquisitionWrapper(gym.make("CartPole-v1"), 0.5), acquisition_cost=1.0),
+            ValueError,
+            "wrapped with acquisition_cost=0.5",
+        ),
+        (lambda: BONN("BonnPolicy", make_vec_env("CartPole-v1", n_envs=2)), ValueError, "AcquisitionWrapper"),
+        (lambda: BONN("BonnPolicy", "MountainCarContinuous-v0"), TypeError, "Discrete action space"),
+        (lambda: BONN("BonnPolicy", "CartPole-v1", acquisition_cost=-0.5), ValueError, ">= 0"),
+        (lambda: BONN("BonnPolicy", "CartPole-v1", low_level=[9]), IndexError, "out of range"),
+        (lambda: BONN("BonnPolicy", "CartPole-v1", n_episodes=0), ValueError, "n_episodes"),
+        (lambda: BONN("BonnPolicy", "CartPole-v1", baseline="critic"), ValueError, "baseline"),
+        (lambda: BONN("BonnPolicy", "CartPole-v1", cost_warmup=2.0), ValueError, "cost_warmup"),
+        (lambda: RPG("GruPolicy", "CartPole-v1", gamma=1.5), ValueError, "gamma"),
+    ],
+)
+def test_bad_input(build, error, match) -> None:
+    with pytest.raises(error, match=match):
+        build()

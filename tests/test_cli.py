@@ -1,0 +1,80 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sb3_bonn import BONN
+from sb3_bonn.cli import load_hyperparams, main, parse_low_level
+
+
+def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "bonn.zip"
+    main(["train", "--algo", "bonn", "--env", "CartPole-v1", "--acquisition-cost", "0.25", "--low-level", "0", "2",
+          "--n-envs", "2", "--timesteps", "400", "--seed", "0", "--save", str(path), "--eval-episodes", "2",
+          "--tensorboard-log", str(tmp_path / "tb")])  # fmt: skip
+    out = capsys.readouterr().out
+    assert "obs_fraction" in out
+    model = BONN.load(path)
+    assert model.acquisition_cost == 0.25
+    assert model.low_level == [0, 2]
+    assert model.n_envs == 2
+    assert any((tmp_path / "tb").iterdir())
+    main(["eval", str(path), "--env", "CartPole-v1", "--episodes", "3", "--json", "--seed", "1"])
+    result = json.loads(capsys.readouterr().out.strip())
+    assert set(result) == {"reward_mean", "reward_std", "obs_fraction", "acquisitions_mean", "length_mean"}
+    assert 0.0 <= result["obs_fraction"] <= 1.0
+    main(["eval", str(path), "--env", "CartPole-v1", "--episodes", "2", "--low-level", "0", "2"])
+    assert "reward_mean" in capsys.readouterr().out
+
+
+def test_rpg_through_the_console_script(tmp_path: Path) -> None:
+    script = Path(sys.executable).parent / "sb3-bonn"
+    path = tmp_path / "rpg.zip"
+    subprocess.run([str(script), "train", "--algo", "rpg", "--env", "CartPole-v1", "--timesteps", "300", "--seed", "0",
+                    "--save", str(path), "--eval-episodes", "0"], check=True, capture_output=True)  # fmt: skip
+    out = subprocess.run([str(script), "eval", str(path), "--env", "CartPole-v1", "--episodes", "2", "--json"],
+                         check=True, capture_output=True, text=True).stdout  # fmt: skip
+    assert json.loads(out)["obs_fraction"] == 1.0
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["train", "--algo", "rpg", "--env", "CartPole-v1", "--acquisition-cost", "1"], "for BONN"),
+        (["train", "--algo", "bonn", "--env", "CartPole-v1", "--acquisition-cost", "-1"], ">= 0"),
+        (["train", "--algo", "bonn", "--env", "CartPole-v1", "--low-level", "7"], "out of range"),
+        (["train", "--algo", "bonn", "--env", "CartPole-v1", "--timesteps", "0"], "timesteps"),
+        (["eval", "missing.zip", "--env", "CartPole-v1"], "missing.zip"),
+    ],
+)
+def test_bad_input_is_a_clear_error(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_hyperparams_in_rl_zoo_format(tmp_path: Path) -> None:
+    (tmp_path / "bonn.yml").write_text(
+        "CartPole-v1:\n  n_timesteps: !!float 2e5\n  policy: 'BonnPolicy'\n  n_envs: 4\n"
+        "  learning_rate: 0.02\n  policy_kwargs: \"dict(n_gru=7, option_model='linear')\"\n"
+    )
+    params = load_hyperparams("bonn", "CartPole-v1", tmp_path)
+    assert params == {"n_timesteps": 2e5, "policy": "BonnPolicy", "n_envs": 4, "learning_rate": 0.02,
+                      "policy_kwargs": {"n_gru": 7, "option_model": "linear"}}  # fmt: skip
+    assert load_hyperparams("bonn", "Unknown-v0", tmp_path) == {}
+    (tmp_path / "rpg.yml").write_text("CartPole-v1:\n  learning_rate: lin_0.02\n")
+    schedule = load_hyperparams("rpg", "CartPole-v1", tmp_path)["learning_rate"]
+    assert schedule(1.0) == pytest.approx(0.02)
+    assert schedule(0.25) == pytest.approx(0.005)
+    assert parse_low_level(["1", "3"]) == [1, 3]
+    assert parse_low_level(["position"]) == ["position"]
+    assert parse_low_level(None) is None
+
+
+def test_shipped_hyperparams_cover_cartpole() -> None:
+    for algo in ("bonn", "rpg"):
+        params = load_hyperparams(algo, "CartPole-v0")
+        assert params["n_timesteps"] > 0

@@ -1,0 +1,108 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+from sb3_bonn import AcquisitionWrapper
+
+
+class DictEnv(gym.Env):
+    """A tiny Dict-observation environment: reward 1 per step, 5 steps."""
+
+    def __init__(self, nested: bool = False, action_space: spaces.Space | None = None) -> None:
+        inner: spaces.Space = spaces.Dict({"c": spaces.Discrete(2)}) if nested else spaces.Discrete(3)
+        self.observation_space = spaces.Dict({"a": spaces.Box(0, 1, (2,), np.float32), "b": inner})
+        self.action_space = action_space or spaces.Discrete(3)
+        self.t = 0
+
+    def _obs(self) -> dict:
+        return {"a": np.full(2, 0.5, np.float32), "b": self.t % 3}
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action):
+        self.t += 1
+        return self._obs(), 1.0, self.t >= 5, False, {}
+
+
+def test_blind_split_and_accounting() -> None:
+    env = AcquisitionWrapper(gym.make("CartPole-v1"), acquisition_cost=0.5)
+    assert env.action_space == spaces.MultiDiscrete([2, 2])
+    assert env.observation_space["x"].shape == (2,)
+    assert env.observation_space["y"].shape == (4,)
+    obs, _ = env.reset(seed=0)
+    raw = env.unwrapped.state
+    np.testing.assert_array_equal(obs["x"], [0, 0])
+    np.testing.assert_allclose(obs["y"], raw, rtol=1e-6)
+    obs, reward, _terminated, _truncated, info = env.step(np.array([1, 1]))
+    assert reward == pytest.approx(1.0 - 0.5)
+    assert info["task_reward"] == 1.0
+    assert info["acquired"] == 1
+    np.testing.assert_array_equal(obs["x"], [0, 1])
+    obs, reward, _, _, info = env.step(np.array([0, 0]))
+    assert reward == 1.0
+    assert info["acquired"] == 0
+    np.testing.assert_array_equal(obs["x"], [1, 0])
+    obs, _ = env.reset()
+    np.testing.assert_array_equal(obs["x"], [0, 0])
+
+
+def test_box_indices_go_to_x() -> None:
+    env = AcquisitionWrapper(gym.make("CartPole-v1"), acquisition_cost=1.0, low_level=[2, 0])
+    obs, _ = env.reset(seed=1)
+    state = env.unwrapped.state
+    np.testing.assert_allclose(obs["x"][:2], [state[2], state[0]], rtol=1e-6)
+    np.testing.assert_allclose(obs["y"], [state[1], state[3]], rtol=1e-6)
+    assert env.observation_space["x"].shape == (4,)
+
+
+def test_dict_keys_go_to_x() -> None:
+    env = AcquisitionWrapper(DictEnv(), acquisition_cost=0.0, low_level=["b"])
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs["x"], [1, 0, 0, 0, 0, 0])  # one-hot of b = 0, then no previous action
+    np.testing.assert_array_equal(obs["y"], [0.5, 0.5])
+
+
+def test_terminated_and_truncated_pass_through() -> None:
+    env = AcquisitionWrapper(gym.make("CartPole-v0"), acquisition_cost=0.5)
+    env.reset(seed=0)
+    steps, terminated, truncated = 0, False, False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, _ = env.step(np.array([0, 0]))
+        steps += 1
+    assert terminated
+    assert not truncated
+    assert steps < 200
+
+
+@pytest.mark.parametrize(
+    ("make", "low_level"),
+    [(lambda: gym.make("CartPole-v1"), None), (lambda: gym.make("CartPole-v1"), [0, 1]), (DictEnv, ["a"]), (DictEnv, None)],
+)
+def test_check_env(make, low_level) -> None:
+    gym_check_env(AcquisitionWrapper(make(), 0.5, low_level), skip_render_check=True)
+    sb3_check_env(AcquisitionWrapper(make(), 0.5, low_level), warn=False)
+
+
+@pytest.mark.parametrize(
+    ("env", "kwargs", "error", "match"),
+    [
+        (lambda: gym.make("MountainCarContinuous-v0"), {}, TypeError, "Discrete action space"),
+        (lambda: gym.make("CartPole-v1"), {"acquisition_cost": -1.0}, ValueError, ">= 0"),
+        (lambda: gym.make("CartPole-v1"), {"acquisition_cost": float("nan")}, ValueError, "finite"),
+        (lambda: gym.make("CartPole-v1"), {"low_level": [4]}, IndexError, "out of range"),
+        (lambda: gym.make("CartPole-v1"), {"low_level": [0, 1, 2, 3]}, ValueError, "nothing is left"),
+        (lambda: gym.make("CartPole-v1"), {"low_level": ["a"]}, TypeError, "must be indices"),
+        (DictEnv, {"low_level": ["z"]}, KeyError, "not in the observation space"),
+        (lambda: DictEnv(nested=True), {}, ValueError, "nested"),
+    ],
+)
+def test_bad_input(env, kwargs, error, match) -> None:
+    kwargs = {"acquisition_cost": 0.5, **kwargs}
+    with pytest.raises(error, match=match):
+        AcquisitionWrapper(env(), **kwargs)
