@@ -85,8 +85,8 @@ def main() -> None:
                          "det_reward_mean", "det_obs_fraction", "timesteps", "wall_s"])  # fmt: skip
         for r in results:
             s, d = r["stochastic"], r["deterministic"]
-            writer.writerow([ENV_ID, r["algo"], r["lambda"], r["seed"], s["reward_mean"], s["reward_std"],
-                             s["obs_fraction"], d["reward_mean"], d["obs_fraction"], r["timesteps"], round(r["wall_s"], 1)])  # fmt: skip
+            row = [ENV_ID, r["algo"], r["lambda"], r["seed"], s["reward_mean"], s["reward_std"], s["obs_fraction"]]
+            writer.writerow([*row, d["reward_mean"], d["obs_fraction"], r["timesteps"], round(r["wall_s"], 1)])
 
     def mean_std(values: list[float]) -> str:
         return f"{statistics.mean(values):.3g} +- {statistics.pstdev(values):.2g}"
