@@ -4,22 +4,28 @@ from __future__ import annotations
 
 import argparse
 import ast
+import functools
+import inspect
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import torch as th
 import yaml
+from gymnasium.envs.registration import load_env_creator
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EpisodicPolicyGradient
 from sb3_bonn.common.evaluation import evaluate
+from sb3_bonn.common.wrappers import ActionNoiseWrapper
 from sb3_bonn.rpg import RPG
+from sb3_bonn_envs.noise import check_epsilon
 
 ALGOS: dict[str, type[EpisodicPolicyGradient]] = {"bonn": BONN, "rpg": RPG}
 DEFAULT_POLICY = {"bonn": "BonnPolicy", "rpg": "GruPolicy"}
@@ -35,6 +41,30 @@ def parse_low_level(values: Sequence[str] | None) -> list[int] | list[str] | Non
         return [int(v) for v in values]
     except ValueError:
         return list(values)
+
+
+def make_env_source(env_id: str, epsilon: float = 0.0) -> str | Callable[[], gym.Env]:
+    """
+    The environment of ``env_id`` with the paper's epsilon action noise: through the
+    environment's own ``epsilon`` keyword where it has one (the rooms, the maze), otherwise
+    through :class:`~sb3_bonn.ActionNoiseWrapper` (CartPole, LunarLander).
+
+    :param env_id: the environment id.
+    :param epsilon: the probability of a random action; 0 gives the id itself.
+    :return: the id, or a function that makes the noisy environment.
+    """
+    check_epsilon(epsilon)
+    spec = gym.spec(env_id)  # an unknown id fails here, before any work
+    if epsilon == 0.0:
+        return env_id
+    creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
+    if "epsilon" in inspect.signature(creator).parameters:
+        return functools.partial(gym.make, env_id, epsilon=epsilon)
+    return functools.partial(_noisy, env_id, epsilon)
+
+
+def _noisy(env_id: str, epsilon: float) -> gym.Env:
+    return ActionNoiseWrapper(gym.make(env_id), epsilon)
 
 
 def _policy_kwargs(value: Any) -> dict[str, Any]:
@@ -85,6 +115,7 @@ def train(
     seed: int | None = None,
     acquisition_cost: float | None = None,
     low_level: list[int] | list[str] | None = None,
+    epsilon: float = 0.0,
     n_envs: int | None = None,
     tensorboard_log: str | None = None,
     hyperparams: str | Path | None = None,
@@ -100,6 +131,7 @@ def train(
     :param seed: the seed.
     :param acquisition_cost: lambda (BONN only).
     :param low_level: what goes to ``x`` (BONN only).
+    :param epsilon: the action noise (see :func:`make_env_source`).
     :param n_envs: parallel environments.
     :param tensorboard_log: TensorBoard folder.
     :param hyperparams: a YAML file or folder (see :func:`load_hyperparams`).
@@ -122,7 +154,7 @@ def train(
     params.update(overrides or {})
     if n_timesteps < 1:
         raise ValueError(f"timesteps must be >= 1, got {n_timesteps}")
-    model = ALGOS[algo](policy, env_id, **params)
+    model = ALGOS[algo](policy, make_env_source(env_id, epsilon), **params)
     return model.learn(n_timesteps, progress_bar=progress_bar)
 
 
@@ -143,10 +175,12 @@ def format_result(result: dict[str, float]) -> str:
     return "\n".join(f"{k:<{width}}  {v:10.3f}" for k, v in result.items())
 
 
-def _add_low_level(parser: argparse.ArgumentParser) -> None:
+def _add_env_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--env", required=True, help="environment id")
     parser.add_argument(
         "--low-level", nargs="+", metavar="KEY_OR_INDEX", help="observation keys or indices that go to x (default: blind)"
     )
+    parser.add_argument("--epsilon", type=float, default=0.0, help="probability that an action is replaced by a random one")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -156,9 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("train", help="train BONN or R-PG")
     tr.add_argument("--algo", choices=sorted(ALGOS), required=True)
-    tr.add_argument("--env", required=True, help="environment id")
     tr.add_argument("--acquisition-cost", type=float, help="lambda, the cost of acquiring y (BONN)")
-    _add_low_level(tr)
+    _add_env_flags(tr)
     tr.add_argument("--n-envs", type=int)
     tr.add_argument("--timesteps", type=int, help="training steps (default: the hyperparameter file's n_timesteps)")
     tr.add_argument("--seed", type=int)
@@ -170,8 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("eval", help="evaluate a saved model")
     ev.add_argument("path", help="a model saved by `sb3-bonn train --save`")
-    ev.add_argument("--env", required=True, help="environment id")
-    _add_low_level(ev)
+    _add_env_flags(ev)
     ev.add_argument("--episodes", type=int, default=100)
     ev.add_argument("--deterministic", action="store_true")
     ev.add_argument("--seed", type=int)
@@ -203,6 +235,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 seed=args.seed,
                 acquisition_cost=args.acquisition_cost,
                 low_level=parse_low_level(args.low_level),
+                epsilon=args.epsilon,
                 n_envs=args.n_envs,
                 tensorboard_log=args.tensorboard_log,
                 hyperparams=args.hyperparams,
@@ -213,13 +246,15 @@ def main(argv: Sequence[str] | None = None) -> None:
                 model.save(args.save)
                 print(f"saved to {args.save}")
             if args.eval_episodes > 0:
-                print(format_result(evaluate(model, args.env, n_eval_episodes=args.eval_episodes, seed=args.seed)))
+                env = make_env_source(args.env, args.epsilon)
+                print(format_result(evaluate(model, env, n_eval_episodes=args.eval_episodes, seed=args.seed)))
         elif args.command == "eval":
             model = load_model(args.path)
             _check_low_level(model, parse_low_level(args.low_level))
-            result = evaluate(model, args.env, n_eval_episodes=args.episodes, deterministic=args.deterministic, seed=args.seed)
+            env = make_env_source(args.env, args.epsilon)
+            result = evaluate(model, env, n_eval_episodes=args.episodes, deterministic=args.deterministic, seed=args.seed)
             print(json.dumps(result) if args.json else format_result(result))
-    except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError) as error:
+    except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError, gym.error.Error) as error:
         print(f"sb3-bonn: error: {error}", file=sys.stderr)
         raise SystemExit(2) from error
 

@@ -12,7 +12,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_bonn.bonn.policies import BonnPolicy
 from sb3_bonn.common.buffers import EpisodeBatch
-from sb3_bonn.common.episodic import EpisodicPolicyGradient
+from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient
 from sb3_bonn.common.policies import EpisodicRecurrentPolicy
 from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel
 
@@ -51,7 +51,7 @@ class BONN(EpisodicPolicyGradient):
     def __init__(
         self,
         policy: str | type[EpisodicRecurrentPolicy],
-        env: GymEnv | str | None,
+        env: EnvSource | None,
         acquisition_cost: float | None = None,
         low_level: LowLevel = None,
         cost_warmup: float = 0.0,
@@ -64,7 +64,7 @@ class BONN(EpisodicPolicyGradient):
         self.acquisition_cost = acquisition_cost
         self.low_level = None if low_level is None else list(low_level)
         self.cost_warmup = cost_warmup
-        if env is not None and not isinstance(env, str):
+        if isinstance(env, (gym.Env, VecEnv)):
             self._adopt_wrapper_settings(env)
         if self.acquisition_cost is None:
             self.acquisition_cost = DEFAULT_ACQUISITION_COST

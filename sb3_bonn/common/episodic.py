@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from typing import Any, ClassVar, Literal, TypeVar
 
 import gymnasium as gym
@@ -21,6 +22,7 @@ from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
 from sb3_bonn.common.policies import EpisodicRecurrentPolicy
 
 Baseline = Literal["moving_average", "value", "none"]
+EnvSource = GymEnv | str | Callable[[], gym.Env]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
 
 
@@ -50,7 +52,8 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
 
     :param policy: the policy (an alias in ``policy_aliases`` or an
         :class:`EpisodicRecurrentPolicy` class).
-    :param env: the environment: a registered id, a ``gymnasium.Env`` or a ``VecEnv``.
+    :param env: the environment: a registered id (or a function making an environment), a
+        ``gymnasium.Env`` or a ``VecEnv``.
     :param learning_rate: Adam's learning rate, or a schedule of the remaining progress.
     :param n_episodes: complete episodes per update (the authors' code: 32).
     :param gamma: discount factor.
@@ -79,7 +82,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
     def __init__(
         self,
         policy: str | type[EpisodicRecurrentPolicy],
-        env: GymEnv | str | None,
+        env: EnvSource | None,
         learning_rate: float | Schedule = 1e-2,
         n_episodes: int = 32,
         gamma: float = 0.99,
@@ -146,16 +149,17 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         """What a subclass puts around a plain environment before it is vectorised (nothing here)."""
         return env
 
-    def prepare_env(self, env: GymEnv | str, n_envs: int = 1, seed: int | None = None) -> VecEnv:
+    def prepare_env(self, env: EnvSource, n_envs: int = 1, seed: int | None = None) -> VecEnv:
         """
         Turn an id or an environment into the ``VecEnv`` this algorithm trains and evaluates on.
 
-        :param env: a registered id, a ``gymnasium.Env`` or a ``VecEnv`` (used as it is).
-        :param n_envs: number of copies of an id.
-        :param seed: seed of the copies of an id.
+        :param env: a registered id or a function that makes an environment (copied ``n_envs``
+            times), a ``gymnasium.Env``, or a ``VecEnv`` (used as it is).
+        :param n_envs: number of copies of an id or a function.
+        :param seed: seed of the copies.
         :return: the vectorised environment.
         """
-        if isinstance(env, str):
+        if isinstance(env, str) or (callable(env) and not isinstance(env, (gym.Env, VecEnv))):
             return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=self._wrap_base_env)
         if isinstance(env, VecEnv):
             return env

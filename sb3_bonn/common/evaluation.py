@@ -7,14 +7,13 @@ from typing import Any
 import numpy as np
 import torch as th
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.type_aliases import GymEnv
 
-from sb3_bonn.common.episodic import EpisodicPolicyGradient
+from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient
 
 
 def evaluate(
     model: EpisodicPolicyGradient,
-    env: GymEnv | str,
+    env: EnvSource,
     n_eval_episodes: int = 100,
     deterministic: bool = False,
     n_envs: int = 8,
@@ -25,7 +24,8 @@ def evaluate(
     the task reward, without the acquisition cost, and ``%obs``.
 
     :param model: a trained BONN or RPG.
-    :param env: an id, an environment or a ``VecEnv``; an id or an unwrapped environment is
+    :param env: an id (or a function making an environment), an environment or a ``VecEnv``;
+        an id or an unwrapped environment is
         wrapped the way the model was trained (same acquisition cost and ``low_level``).
     :param n_eval_episodes: number of episodes (the authors used 100).
     :param deterministic: use the most likely choices instead of sampling (the paper samples).

@@ -10,6 +10,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from sb3_bonn_envs.noise import check_epsilon, noisy_action
+
 LowLevel = Sequence[int] | Sequence[str] | None
 
 
@@ -164,3 +166,34 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         info["task_reward"] = float(reward)
         info["acquired"] = sigma
         return self._observation(obs), float(reward) - self.acquisition_cost * sigma, terminated, truncated, info
+
+
+class ActionNoiseWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
+    """
+    The paper's stochastic variants (Section 5.2, Table 1's epsilon = 0.25 columns): with
+    probability ``epsilon`` the chosen action is replaced by one drawn uniformly from the action
+    space (possibly the same). The agent is trained on the action it chose, as in the paper;
+    ``info["action_replaced"]`` tells when the environment carried out another.
+
+    The rooms and the maze take ``epsilon`` themselves; this wrapper gives the same noise to
+    any environment with a ``Discrete`` action space (CartPole, LunarLander).
+
+    :param env: the environment.
+    :param epsilon: the probability of a random action, in [0, 1].
+    """
+
+    def __init__(self, env: gym.Env, epsilon: float) -> None:
+        if not isinstance(env.action_space, spaces.Discrete):
+            raise TypeError(f"ActionNoiseWrapper needs a Discrete action space, got {env.action_space}")
+        self.epsilon = check_epsilon(epsilon)
+        gym.utils.RecordConstructorArgs.__init__(self, epsilon=epsilon)
+        gym.Wrapper.__init__(self, env)
+        self._n = int(env.action_space.n)
+        self._start = int(env.action_space.start)
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        chosen = int(action) - self._start
+        carried_out, replaced = noisy_action(self.np_random, chosen, self._n, self.epsilon)
+        obs, reward, terminated, truncated, info = self.env.step(carried_out + self._start)
+        info["action_replaced"] = replaced
+        return obs, reward, terminated, truncated, info

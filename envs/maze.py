@@ -1,0 +1,187 @@
+"""The oracle maze of the paper's "instructions as options" experiment (Section 5.5)."""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sb3_bonn_envs.noise import check_epsilon, noisy_action
+from sb3_bonn_envs.rendering import text_to_rgb
+from sb3_bonn_envs.rooms import GOAL_REWARD, MOVES, STEP_REWARD
+
+NEIGHBOURHOOD = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)])  # the 9 cells, row by row
+
+
+def generate_maze(size: int, rng: np.random.Generator) -> np.ndarray:
+    """
+    A random perfect maze (connected, no loops) of ``size x size`` rooms by depth-first search,
+    on a ``(2 size + 1)`` square grid where ``True`` is a wall: rooms at odd coordinates, the
+    cells between two rooms open when a passage joins them.
+    """
+    n = 2 * size + 1
+    walls = np.ones((n, n), dtype=bool)
+    visited = np.zeros((size, size), dtype=bool)
+    stack = [(int(rng.integers(size)), int(rng.integers(size)))]
+    visited[stack[0]] = True
+    walls[2 * stack[0][0] + 1, 2 * stack[0][1] + 1] = False
+    while stack:
+        r, c = stack[-1]
+        options = [(r + dr, c + dc) for dr, dc in MOVES if 0 <= r + dr < size and 0 <= c + dc < size]
+        options = [cell for cell in options if not visited[cell]]
+        if not options:
+            stack.pop()
+            continue
+        nr, nc = options[int(rng.integers(len(options)))]
+        visited[nr, nc] = True
+        walls[r + nr + 1, c + nc + 1] = False  # the cell between the two rooms
+        walls[2 * nr + 1, 2 * nc + 1] = False
+        stack.append((nr, nc))
+    return walls
+
+
+def bfs_distances(walls: np.ndarray, source: tuple[int, int]) -> np.ndarray:
+    """Breadth-first distances from ``source`` to every free cell (-1 for walls and unreachable cells)."""
+    dist = np.full(walls.shape, -1, dtype=np.int64)
+    dist[source] = 0
+    queue = deque([source])
+    while queue:
+        r, c = queue.popleft()
+        for dr, dc in MOVES:
+            nr, nc = r + dr, c + dc
+            if not walls[nr, nc] and dist[nr, nc] < 0:
+                dist[nr, nc] = dist[r, c] + 1
+                queue.append((nr, nc))
+    return dist
+
+
+def plan(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> int:
+    """The path planner: the first action of a shortest path from ``start`` to ``goal``, by BFS over the map."""
+    dist = bfs_distances(walls, goal)
+    r, c = start
+    options = [(dist[r + dr, c + dc], a) for a, (dr, dc) in enumerate(MOVES) if dist[r + dr, c + dc] >= 0]
+    return min(options)[1]
+
+
+class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
+    """
+    ## Description
+    A new random perfect maze at every episode, so that no map can be memorised, with a random
+    start and a random goal (Section 5.5 of the paper). The agent sees the cells around it; a
+    path planner with the whole map can tell it the next action of a shortest path to the goal,
+    and that instruction is the costly high-level observation: use it with
+    ``AcquisitionWrapper(env, cost, low_level=["surroundings"])``.
+
+    ## Action Space
+    ``Discrete(4)``: up, down, left, right; a move into a wall leaves the agent in place. With
+    probability ``epsilon`` the action is replaced by a uniformly random one.
+
+    ## Observation Space
+    ``Dict``: ``"surroundings"``, ``MultiBinary(18)``: for the 9 cells around and under the
+    agent (row by row), 9 bits "wall", then 9 bits "goal"; ``"instruction"``,
+    ``MultiBinary(4)``, the one-hot of the planner's next action. The planner runs a
+    breadth-first search over the whole map at every step; ``info["planner_calls"]`` counts
+    the runs of the episode, and ``info["cell"]``, ``info["goal"]`` and ``info["junction"]``
+    (3 or more open neighbours) are there for the analysis.
+
+    ## Rewards
+    -1 per step, and +20 instead on the step that reaches the goal.
+
+    ## Termination
+    Terminated on reaching the goal; truncated after ``max_steps`` steps, by default 4 times
+    the number of free cells, which scales with the maze.
+
+    ## Registered Configurations
+    ``OracleMaze-v0`` (kwargs ``size``, rooms per side, default 5; ``epsilon``, default 0;
+    ``max_steps``).
+
+    :param size: rooms per side of the maze (>= 2).
+    :param epsilon: probability that an action is replaced by a random one.
+    :param max_steps: the time limit (default: 4 x the number of free cells).
+    :param render_mode: ``"rgb_array"`` or ``"ansi"``.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 8}
+
+    def __init__(
+        self, size: int = 5, epsilon: float = 0.0, max_steps: int | None = None, render_mode: str | None = None
+    ) -> None:
+        if int(size) != size or size < 2:
+            raise ValueError(f"the maze is too small: size must be an integer >= 2 (rooms per side), got {size}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.size = int(size)
+        self.epsilon = check_epsilon(epsilon)
+        n_free = self.size * self.size + (self.size * self.size - 1)  # rooms and the passages of a spanning tree
+        self.max_steps = int(max_steps) if max_steps is not None else 4 * n_free
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+        self.render_mode = render_mode
+        self.action_space = spaces.Discrete(4)
+        self.observation_space = spaces.Dict({"surroundings": spaces.MultiBinary(18), "instruction": spaces.MultiBinary(4)})
+        self.walls = generate_maze(self.size, np.random.default_rng(0))
+        self.cell = (1, 1)
+        self.goal = (1, 1)
+        self.steps = 0
+        self.planner_calls = 0
+
+    def is_junction(self, cell: tuple[int, int]) -> bool:
+        """A free cell with 3 or more open neighbours."""
+        r, c = cell
+        return sum(not self.walls[r + dr, c + dc] for dr, dc in MOVES) >= 3
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        r, c = self.cell
+        around = NEIGHBOURHOOD + np.array([r, c])
+        wall = self.walls[around[:, 0], around[:, 1]]
+        goal = np.array([(rr, cc) == self.goal for rr, cc in around])
+        instruction = np.zeros(4, dtype=np.int8)
+        if self.cell != self.goal:
+            instruction[plan(self.walls, self.cell, self.goal)] = 1
+            self.planner_calls += 1
+        return {"surroundings": np.concatenate([wall, goal]).astype(np.int8), "instruction": instruction}
+
+    def _info(self, replaced: bool = False) -> dict[str, Any]:
+        return {
+            "cell": self.cell,
+            "goal": self.goal,
+            "junction": self.is_junction(self.cell),
+            "planner_calls": self.planner_calls,
+            "action_replaced": replaced,
+        }
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        self.walls = generate_maze(self.size, self.np_random)
+        rooms = self.np_random.choice(self.size * self.size, size=2, replace=False)
+        self.cell, self.goal = ((2 * int(i // self.size) + 1, 2 * int(i % self.size) + 1) for i in rooms)
+        self.steps = 0
+        self.planner_calls = 0
+        return self._obs(), self._info()
+
+    def step(self, action: np.int64 | int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if not self.action_space.contains(action):
+            raise ValueError(f"invalid action {action!r} for {self.action_space}")
+        carried_out, replaced = noisy_action(self.np_random, int(action), 4, self.epsilon)
+        dr, dc = MOVES[carried_out]
+        target = (self.cell[0] + int(dr), self.cell[1] + int(dc))
+        if not self.walls[target]:
+            self.cell = target
+        self.steps += 1
+        reached = self.cell == self.goal
+        truncated = self.steps >= self.max_steps and not reached
+        return self._obs(), GOAL_REWARD if reached else STEP_REWARD, reached, truncated, self._info(replaced)
+
+    def render(self) -> str | np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        marks = np.where(self.walls, "#", ".").astype("<U1")
+        marks[self.goal] = "G"
+        marks[self.cell] = "A"
+        text = "\n".join("".join(row) for row in marks) + "\n"
+        return text if self.render_mode == "ansi" else text_to_rgb(text)

@@ -1,0 +1,24 @@
+"""The paper's epsilon action noise (Section 5.2): one home for every environment that uses it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def check_epsilon(epsilon: float) -> float:
+    """Validate a noise level: a probability in [0, 1]."""
+    if not 0.0 <= float(epsilon) <= 1.0:
+        raise ValueError(f"epsilon is a probability and must be in [0, 1], got {epsilon}")
+    return float(epsilon)
+
+
+def noisy_action(rng: np.random.Generator, action: int, n_actions: int, epsilon: float) -> tuple[int, bool]:
+    """
+    With probability ``epsilon`` replace ``action`` by one drawn uniformly from all ``n_actions``
+    (possibly the same one), as in the authors' code.
+
+    :return: the action carried out and whether it was drawn at random.
+    """
+    if epsilon > 0.0 and rng.random() < epsilon:
+        return int(rng.integers(n_actions)), True
+    return int(action), False

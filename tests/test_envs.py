@@ -1,0 +1,211 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import sb3_bonn  # noqa: F401  (registers the environments)
+from sb3_bonn import AcquisitionWrapper, ActionNoiseWrapper
+from sb3_bonn.cli import make_env_source
+from sb3_bonn_envs import CONFIGURATIONS, OracleMazeEnv, RoomsEnv, full_knowledge_return, room_tour_return
+from sb3_bonn_envs.maze import bfs_distances, generate_maze, plan
+from sb3_bonn_envs.rooms import DOOR, MOVES, ROOM
+
+IDS = [c[0] for c in CONFIGURATIONS]
+UP, DOWN, LEFT, RIGHT = range(4)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_check_env_raw_and_wrapped(env_id: str) -> None:
+    gym_check_env(gym.make(env_id).unwrapped, skip_render_check=True)
+    sb3_check_env(gym.make(env_id), warn=False)
+    low_level = ["surroundings"] if env_id.startswith("OracleMaze") else ["position"]
+    for split in (None, low_level):
+        sb3_check_env(AcquisitionWrapper(gym.make(env_id), 0.5, split), warn=False)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_seeded_episodes_are_identical(env_id: str) -> None:
+    def episode(seed: int) -> list:
+        env = gym.make(env_id, epsilon=0.3)
+        obs, info = env.reset(seed=seed)
+        actions = np.random.default_rng(0).integers(4, size=60)
+        trace = [(obs, info["cell"], info["goal"])]
+        for a in actions:
+            obs, reward, terminated, truncated, info = env.step(a)
+            trace.append((obs, info["cell"], reward, terminated))
+            if terminated or truncated:
+                break
+        return trace
+
+    def same(a, b) -> bool:
+        if isinstance(a, dict):
+            return all(np.array_equal(a[k], b[k]) for k in a)
+        if isinstance(a, tuple):
+            return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+        return a == b
+
+    assert all(same(x, y) for x, y in zip(episode(3), episode(3), strict=True))
+    assert not all(same(x, y) for x, y in zip(episode(3), episode(4), strict=False))
+
+
+def test_rooms_doors_land_on_the_facing_cell() -> None:
+    env = RoomsEnv(k=3)
+    for i in range(3):
+        for j in range(3):
+            top, left = i * ROOM, j * ROOM
+            if j < 2:  # right door, then back
+                at = np.array([top + DOOR, left + ROOM - 1])
+                assert tuple(env.move(at, RIGHT)) == (top + DOOR, left + ROOM)
+                assert tuple(env.move(env.move(at, RIGHT), LEFT)) == tuple(at)
+            if i < 2:  # down door
+                at = np.array([top + ROOM - 1, left + DOOR])
+                assert tuple(env.move(at, DOWN)) == (top + ROOM, left + DOOR)
+            # Anywhere else along a wall the move is blocked.
+            if j < 2:
+                blocked = np.array([top + DOOR - 1, left + ROOM - 1])
+                assert tuple(env.move(blocked, RIGHT)) == tuple(blocked)
+    # The outer walls have no door.
+    assert tuple(env.move(np.array([0, 0]), UP)) == (0, 0)
+    assert tuple(env.move(np.array([DOOR, 0]), LEFT)) == (DOOR, 0)
+
+
+def test_rooms_every_cell_is_reachable() -> None:
+    env = RoomsEnv(k=3)
+    seen, frontier = {(0, 0)}, [np.array([0, 0])]
+    while frontier:
+        cell = frontier.pop()
+        for a in range(4):
+            nxt = env.move(cell, a)
+            if tuple(nxt) not in seen:
+                seen.add(tuple(nxt))
+                frontier.append(nxt)
+    assert len(seen) == 15 * 15
+
+
+def test_rooms_observation_rewards_and_termination() -> None:
+    env = RoomsEnv(k=2)
+    for seed in range(30):
+        obs, info = env.reset(seed=seed)
+        assert info["cell"] == (0, 0)
+        assert info["goal"] != (0, 0)
+        assert obs["position"][0] == 1
+        assert obs["position"].sum() == 1
+        np.testing.assert_array_equal(obs["doors"], [0, 1, 0, 1])  # upper-left room: doors down and right
+        same_room = (info["goal"][0] // ROOM, info["goal"][1] // ROOM) == (0, 0)
+        assert obs["goal"].sum() == int(same_room)
+        if same_room:
+            gr, gc = info["goal"][0] % ROOM, info["goal"][1] % ROOM
+            assert obs["goal"][gr * ROOM + gc] == 1
+    # Walk to a known goal: -1 per step, +20 on arrival, which terminates.
+    env.reset(seed=0)
+    env.goal = np.array([0, 2])
+    _, r1, t1, _, _ = env.step(RIGHT)
+    _, r2, t2, _, info = env.step(RIGHT)
+    assert (r1, t1, r2, t2) == (-1.0, False, 20.0, True)
+    # Goal bits appear when entering the goal's room, and only then.
+    env.reset(seed=0)
+    env.goal = np.array([DOOR, ROOM + 3])
+    env.cell = np.array([DOOR, ROOM - 1])
+    assert env._obs()["goal"].sum() == 0
+    obs, *_ = env.step(RIGHT)
+    assert obs["goal"][DOOR * ROOM + 0] == 0
+    assert obs["goal"][DOOR * ROOM + 3] == 1
+    np.testing.assert_array_equal(obs["doors"], [0, 1, 1, 0])
+    assert gym.make("Rooms3x3-v0").spec.max_episode_steps == 300
+
+
+def test_rooms_render() -> None:
+    env = RoomsEnv(k=2, render_mode="ansi")
+    env.reset(seed=0)
+    text = env.render()
+    assert text.count("A") == 1
+    assert text.count("G") == 1
+    image = RoomsEnv(k=2, render_mode="rgb_array")
+    image.reset(seed=0)
+    assert image.render().shape[2] == 3
+
+
+def test_maze_is_perfect_and_the_instruction_is_a_shortest_path() -> None:
+    rng = np.random.default_rng(0)
+    for size in (2, 4, 7):
+        walls = generate_maze(size, rng)
+        free = np.argwhere(~walls)
+        assert len(free) == 2 * size * size - 1  # a spanning tree: n rooms and n - 1 passages
+        edges = sum(not walls[r + dr, c + dc] for r, c in free for dr, dc in MOVES) // 2
+        assert edges == len(free) - 1  # connected with n - 1 edges: no loop
+        assert (bfs_distances(walls, tuple(free[0]))[~walls] >= 0).all()
+    env = OracleMazeEnv(size=6)
+    for seed in range(10):
+        obs, info = env.reset(seed=seed)
+        distance = bfs_distances(env.walls, env.goal)[env.cell]
+        steps, done = 0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(int(np.argmax(obs["instruction"])))
+            steps, done = steps + 1, terminated or truncated
+        assert terminated
+        assert steps == distance
+        assert reward == 20.0
+        assert info["planner_calls"] == distance  # one plan per step before the goal
+    with pytest.raises(ValueError, match="too small"):
+        OracleMazeEnv(size=1)
+
+
+def test_maze_surroundings() -> None:
+    env = OracleMazeEnv(size=3)
+    obs, info = env.reset(seed=1)
+    r, c = info["cell"]
+    np.testing.assert_array_equal(obs["surroundings"][:9], env.walls[r - 1 : r + 2, c - 1 : c + 2].ravel())
+    assert obs["surroundings"][4] == 0  # the agent stands on a free cell
+    assert obs["instruction"].sum() == 1
+    assert plan(env.walls, env.cell, env.goal) == int(np.argmax(obs["instruction"]))
+
+
+@pytest.mark.parametrize("epsilon", [0.1, 0.25])
+def test_action_noise_rate(epsilon: float) -> None:
+    n = 4000
+    for env in (ActionNoiseWrapper(gym.make("CartPole-v0"), epsilon), RoomsEnv(k=2, epsilon=epsilon)):
+        env.reset(seed=0)
+        replaced = 0
+        for _ in range(n):
+            _, _, terminated, truncated, info = env.step(0)
+            replaced += info["action_replaced"]
+            if terminated or truncated:
+                env.reset()
+        tolerance = 4 * np.sqrt(epsilon * (1 - epsilon) / n)
+        assert abs(replaced / n - epsilon) < tolerance
+
+
+def test_noise_reaches_every_environment_through_the_cli_source() -> None:
+    rooms = make_env_source("Rooms2x2-v0", 0.25)()
+    assert rooms.unwrapped.epsilon == 0.25
+    cartpole = make_env_source("CartPole-v0", 0.25)()
+    assert isinstance(cartpole, ActionNoiseWrapper)
+    assert make_env_source("CartPole-v0", 0.0) == "CartPole-v0"
+
+
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        (lambda: RoomsEnv(k=0), "k is the number"),
+        (lambda: RoomsEnv(k=2, epsilon=1.5), "epsilon"),
+        (lambda: OracleMazeEnv(size=3, epsilon=-0.1), "epsilon"),
+        (lambda: ActionNoiseWrapper(gym.make("CartPole-v0"), 2.0), "epsilon"),
+        (lambda: gym.make("Rooms-v0", k=0), "k is the number"),
+    ],
+)
+def test_bad_input(build, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        build()
+
+
+def test_limits() -> None:
+    # k = 1: one room, start in a corner; the mean over the 24 goals of 21 - Manhattan distance.
+    distances = [r + c for r in range(ROOM) for c in range(ROOM) if (r, c) != (0, 0)]
+    assert full_knowledge_return(1) == pytest.approx(21 - np.mean(distances))
+    assert room_tour_return(1) == pytest.approx(21 - np.mean(distances))
+    # With noise the known-map agent does worse, and seeing one room is worse than the map.
+    assert full_knowledge_return(2, epsilon=0.25) < full_knowledge_return(2)
+    for k in (2, 3):
+        assert room_tour_return(k) < full_knowledge_return(k)
+    assert room_tour_return(3) == pytest.approx(-4.18, abs=0.01)
