@@ -31,8 +31,8 @@ def full_knowledge_return(k: int, epsilon: float = 0.0, horizon: int = HORIZON) 
     """
     env = RoomsEnv(k=k, epsilon=epsilon)
     n = env.size
-    cells = np.array([(r, c) for r in range(n) for c in range(n)])
-    nxt = np.array([[env.move(cell, a) @ (n, 1) for a in range(4)] for cell in cells])  # (S, 4) next state index
+    cells = [(r, c) for r in range(n) for c in range(n)]
+    nxt = np.array([[r * n + c for r, c in (env.move(cell, a) for a in range(4))] for cell in cells])  # (S, 4)
     goals = np.arange(1, n * n)  # every cell but the start
     n_goals, n_states = len(goals), n * n
     is_goal = np.zeros((n_goals, n_states), dtype=bool)

@@ -76,8 +76,13 @@ class RoomsEnv(gym.Env[dict[str, np.ndarray], np.int64]):
                 "goal": spaces.MultiBinary(ROOM * ROOM),
             }
         )
-        self.cell = np.zeros(2, dtype=np.int64)
-        self.goal = np.zeros(2, dtype=np.int64)
+        self.cell: tuple[int, int] = (0, 0)
+        self.goal: tuple[int, int] = (0, 1)
+        # Tables of the geometry, so that a step is a few look-ups.
+        cells = [(r, c) for r in range(self.size) for c in range(self.size)]
+        self._next = {cell: [self.move(cell, a) for a in range(4)] for cell in cells}
+        self._one_hot = np.eye(ROOM * ROOM, dtype=np.int8)
+        self._doors = {(i, j): self.doors_of((i, j)) for i in range(self.k) for j in range(self.k)}
 
     # ---------------------------------------------------------------- geometry (also used by the limits)
     def doors_of(self, room: tuple[int, int]) -> np.ndarray:
@@ -85,53 +90,56 @@ class RoomsEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         i, j = room
         return np.array([i > 0, i < self.k - 1, j > 0, j < self.k - 1], dtype=np.int8)
 
-    def move(self, cell: np.ndarray, action: int) -> np.ndarray:
-        """The cell reached from ``cell`` (global coordinates) by ``action``, walls and doors applied."""
-        target = cell + MOVES[action]
+    def move(self, cell: tuple[int, int], action: int) -> tuple[int, int]:
+        """The cell reached from ``cell`` (global row, column) by ``action``, walls and doors applied."""
+        dr, dc = MOVES[action]
+        target = (cell[0] + int(dr), cell[1] + int(dc))
         if not (0 <= target[0] < self.size and 0 <= target[1] < self.size):
             return cell
-        if tuple(target // ROOM) != tuple(cell // ROOM):
+        if (target[0] // ROOM, target[1] // ROOM) != (cell[0] // ROOM, cell[1] // ROOM):
             # Leaving the room: only through the door, at the midpoint of the wall.
-            local = cell % ROOM
-            through_door = local[1] == DOOR if MOVES[action][0] != 0 else local[0] == DOOR
+            through_door = cell[1] % ROOM == DOOR if dr != 0 else cell[0] % ROOM == DOOR
             if not through_door:
                 return cell
         return target
 
+    @staticmethod
+    def room_of(cell: tuple[int, int]) -> tuple[int, int]:
+        """The room (row, column) holding ``cell``."""
+        return cell[0] // ROOM, cell[1] // ROOM
+
+    @staticmethod
+    def local_index(cell: tuple[int, int]) -> int:
+        """The index of ``cell`` inside its room, row by row (the position one-hot)."""
+        return (cell[0] % ROOM) * ROOM + cell[1] % ROOM
+
     def _obs(self) -> dict[str, np.ndarray]:
-        room = self.cell // ROOM
-        position = np.zeros(ROOM * ROOM, dtype=np.int8)
-        r, c = self.cell % ROOM
-        position[r * ROOM + c] = 1
-        goal = np.zeros(ROOM * ROOM, dtype=np.int8)
-        if tuple(self.goal // ROOM) == tuple(room):
-            gr, gc = self.goal % ROOM
-            goal[gr * ROOM + gc] = 1
-        return {"position": position, "doors": self.doors_of((int(room[0]), int(room[1]))), "goal": goal}
+        room = self.room_of(self.cell)
+        goal_seen = self.room_of(self.goal) == room
+        return {
+            "position": self._one_hot[self.local_index(self.cell)].copy(),
+            "doors": self._doors[room].copy(),
+            "goal": self._one_hot[self.local_index(self.goal)].copy() if goal_seen else np.zeros(ROOM * ROOM, np.int8),
+        }
 
     def _info(self, replaced: bool = False) -> dict[str, Any]:
-        return {
-            "cell": tuple(int(v) for v in self.cell),
-            "room": tuple(int(v) for v in self.cell // ROOM),
-            "goal": tuple(int(v) for v in self.goal),
-            "action_replaced": replaced,
-        }
+        return {"cell": self.cell, "room": self.room_of(self.cell), "goal": self.goal, "action_replaced": replaced}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
-        self.cell = np.zeros(2, dtype=np.int64)
+        self.cell = (0, 0)
         index = int(self.np_random.integers(1, self.size * self.size))  # any cell but the start
-        self.goal = np.array(divmod(index, self.size), dtype=np.int64)
+        self.goal = divmod(index, self.size)
         return self._obs(), self._info()
 
     def step(self, action: np.int64 | int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        if not self.action_space.contains(action):
+        if not (0 <= action < 4 and action == int(action)):
             raise ValueError(f"invalid action {action!r} for {self.action_space}")
         carried_out, replaced = noisy_action(self.np_random, int(action), 4, self.epsilon)
-        self.cell = self.move(self.cell, carried_out)
-        reached = bool(np.array_equal(self.cell, self.goal))
+        self.cell = self._next[self.cell][carried_out]
+        reached = self.cell == self.goal
         return self._obs(), GOAL_REWARD if reached else STEP_REWARD, reached, False, self._info(replaced)
 
     def render(self) -> str | np.ndarray | None:
@@ -156,6 +164,6 @@ def render_text(env: RoomsEnv) -> str:
                 grid[top][left + 1 + DOOR] = "."
             if j > 0:
                 grid[top + 1 + DOOR][left] = "."
-    for (row, col), mark in ((env.goal, "G"), (env.cell, "A")):
+    for (row, col), mark in ((env.goal, "G"), (env.cell, "A")):  # the agent is drawn over the goal
         grid[row + row // ROOM + 1][col + col // ROOM + 1] = mark
     return "\n".join("".join(line) for line in grid) + "\n"

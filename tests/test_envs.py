@@ -55,30 +55,30 @@ def test_rooms_doors_land_on_the_facing_cell() -> None:
         for j in range(3):
             top, left = i * ROOM, j * ROOM
             if j < 2:  # right door, then back
-                at = np.array([top + DOOR, left + ROOM - 1])
-                assert tuple(env.move(at, RIGHT)) == (top + DOOR, left + ROOM)
-                assert tuple(env.move(env.move(at, RIGHT), LEFT)) == tuple(at)
+                at = (top + DOOR, left + ROOM - 1)
+                assert env.move(at, RIGHT) == (top + DOOR, left + ROOM)
+                assert env.move(env.move(at, RIGHT), LEFT) == at
             if i < 2:  # down door
-                at = np.array([top + ROOM - 1, left + DOOR])
-                assert tuple(env.move(at, DOWN)) == (top + ROOM, left + DOOR)
+                at = (top + ROOM - 1, left + DOOR)
+                assert env.move(at, DOWN) == (top + ROOM, left + DOOR)
             # Anywhere else along a wall the move is blocked.
             if j < 2:
-                blocked = np.array([top + DOOR - 1, left + ROOM - 1])
-                assert tuple(env.move(blocked, RIGHT)) == tuple(blocked)
+                blocked = (top + DOOR - 1, left + ROOM - 1)
+                assert env.move(blocked, RIGHT) == blocked
     # The outer walls have no door.
-    assert tuple(env.move(np.array([0, 0]), UP)) == (0, 0)
-    assert tuple(env.move(np.array([DOOR, 0]), LEFT)) == (DOOR, 0)
+    assert env.move((0, 0), UP) == (0, 0)
+    assert env.move((DOOR, 0), LEFT) == (DOOR, 0)
 
 
 def test_rooms_every_cell_is_reachable() -> None:
     env = RoomsEnv(k=3)
-    seen, frontier = {(0, 0)}, [np.array([0, 0])]
+    seen, frontier = {(0, 0)}, [(0, 0)]
     while frontier:
         cell = frontier.pop()
         for a in range(4):
             nxt = env.move(cell, a)
-            if tuple(nxt) not in seen:
-                seen.add(tuple(nxt))
+            if nxt not in seen:
+                seen.add(nxt)
                 frontier.append(nxt)
     assert len(seen) == 15 * 15
 
@@ -99,14 +99,14 @@ def test_rooms_observation_rewards_and_termination() -> None:
             assert obs["goal"][gr * ROOM + gc] == 1
     # Walk to a known goal: -1 per step, +20 on arrival, which terminates.
     env.reset(seed=0)
-    env.goal = np.array([0, 2])
+    env.goal = (0, 2)
     _, r1, t1, _, _ = env.step(RIGHT)
     _, r2, t2, _, info = env.step(RIGHT)
     assert (r1, t1, r2, t2) == (-1.0, False, 20.0, True)
     # Goal bits appear when entering the goal's room, and only then.
     env.reset(seed=0)
-    env.goal = np.array([DOOR, ROOM + 3])
-    env.cell = np.array([DOOR, ROOM - 1])
+    env.goal = (DOOR, ROOM + 3)
+    env.cell = (DOOR, ROOM - 1)
     assert env._obs()["goal"].sum() == 0
     obs, *_ = env.step(RIGHT)
     assert obs["goal"][DOOR * ROOM + 0] == 0

@@ -22,6 +22,13 @@ def _flat_bounds(space: spaces.Space) -> tuple[np.ndarray, np.ndarray]:
     return flat.low.astype(np.float32), flat.high.astype(np.float32)
 
 
+def _flattener(space: spaces.Space) -> Any:
+    """A fast function doing what :func:`gymnasium.spaces.flatten` does for ``space``."""
+    if isinstance(space, (spaces.Box, spaces.MultiBinary)):
+        return np.ravel
+    return lambda value: spaces.flatten(space, value)
+
+
 class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int], gym.utils.RecordConstructorArgs):
     """
     Turn an environment into the budgeted problem of BONN (Section 3 of the paper).
@@ -67,6 +74,8 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         self.n_actions = int(env.action_space.n)
         self._action_start = int(env.action_space.start)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
+        if isinstance(env.observation_space, spaces.Dict):
+            self._flatten = {k: _flattener(sub) for k, sub in env.observation_space.spaces.items()}
         self.observation_space = spaces.Dict(
             {
                 "x": spaces.Box(
@@ -141,8 +150,8 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         """Cut a base observation into ``{"x": ..., "y": ...}``; ``x`` ends with the previous action."""
         base = self.env.observation_space
         if isinstance(base, spaces.Dict):
-            x_parts = [spaces.flatten(base.spaces[k], obs[k]) for k in self._x_select]
-            y_parts = [spaces.flatten(base.spaces[k], obs[k]) for k in self._y_select]
+            x_parts = [self._flatten[k](obs[k]) for k in self._x_select]
+            y_parts = [self._flatten[k](obs[k]) for k in self._y_select]
             x = np.concatenate([*x_parts, self._prev_action]).astype(np.float32)
             y = np.concatenate(y_parts).astype(np.float32)
         else:
