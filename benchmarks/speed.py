@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import statistics
 import time
 import warnings
@@ -24,6 +23,7 @@ from stable_baselines3 import A2C
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_bonn import BONN, RPG
+from sb3_bonn.benchmark import machine_description
 
 ENV_ID = "CartPole-v0"
 
@@ -82,6 +82,7 @@ def main() -> None:
         for name in contenders
     }
     print(f"\n{ENV_ID}, n_envs={args.n_envs}, {args.timesteps} steps per run, {args.rounds} rounds, {wall:.0f} s")
+    print(f"machine: {machine_description()}, one torch thread")
     print(f"{'algorithm':<26}{'steps/s (median)':>18}{'ratio to A2C':>14}")
     for name, s in summary.items():
         print(f"{name:<26}{s['steps_per_s_median']:>18,.0f}{s['ratio_to_a2c_median']:>14.2f}")
@@ -96,7 +97,7 @@ def main() -> None:
                 "rounds": rounds,
                 "summary": summary,
                 "wall_s": wall,
-                "machine": f"{platform.processor() or platform.machine()}, {th.get_num_threads()} torch thread",
+                "machine": f"{machine_description()}, {th.get_num_threads()} torch thread",
             },
             indent=2,
         )

@@ -78,3 +78,15 @@ def test_shipped_hyperparams_cover_cartpole() -> None:
     for algo in ("bonn", "rpg"):
         params = load_hyperparams(algo, "CartPole-v0")
         assert params["n_timesteps"] > 0
+
+
+def test_lunar_lander_blind_with_noise(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "lunar.zip"
+    main(["train", "--algo", "bonn", "--env", "LunarLander-v3", "--epsilon", "0.25", "--timesteps", "300", "--n-envs", "2",
+          "--seed", "0", "--save", str(path), "--eval-episodes", "0"])  # fmt: skip
+    main(["eval", str(path), "--env", "LunarLander-v3", "--epsilon", "0.25", "--episodes", "2", "--json", "--seed", "0"])
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result["length_mean"] > 0
+    model = BONN.load(path)
+    assert model.observation_space["y"].shape == (8,)  # blind: the whole observation is y
+    assert model.action_space.nvec.tolist() == [2, 4]

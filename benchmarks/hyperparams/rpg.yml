@@ -1,11 +1,11 @@
 # R-PG hyperparameters, rl-zoo3 format: one entry per environment id. Constructor keywords of
 # sb3_bonn.RPG; policy_kwargs as a "dict(...)" string.
 CartPole-v0:
-  n_timesteps: !!float 2e5
+  n_timesteps: !!float 5e5
   policy: 'GruPolicy'
   n_envs: 8
   n_episodes: 32
-  learning_rate: 0.01
+  learning_rate: lin_0.01
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=16, n_gru=16)"
