@@ -22,6 +22,8 @@ def collect(model) -> None:
 def make(algo: str, **kwargs):
     if algo == "bonn":
         return BONN("BonnPolicy", "CartPole-v1", acquisition_cost=0.5, **kwargs)
+    if algo == "dbonn":
+        return BONN("DiscreteBonnPolicy", "CartPole-v1", acquisition_cost=0.5, **kwargs)
     return RPG("GruPolicy", "CartPole-v1", **kwargs)
 
 
@@ -44,7 +46,7 @@ def test_moving_average_baseline_by_hand() -> None:
         MovingAverageBaseline(rate=0.0)
 
 
-@pytest.mark.parametrize("algo", ["bonn", "rpg"])
+@pytest.mark.parametrize("algo", ["bonn", "dbonn", "rpg"])
 @pytest.mark.parametrize("n_envs", [1, 3])
 def test_episodes_are_whole_and_log_probs_recomputed(algo: str, n_envs: int) -> None:
     model = make(algo, n_episodes=5, n_envs=n_envs, seed=1)
@@ -56,7 +58,7 @@ def test_episodes_are_whole_and_log_probs_recomputed(algo: str, n_envs: int) -> 
     mask = batch.mask
     np.testing.assert_allclose(evaluation.log_prob[mask].numpy(), batch.log_probs[mask].numpy(), atol=1e-5)
     np.testing.assert_array_equal(sorted(batch.lengths), sorted(e["l"] for e in model.ep_info_buffer))
-    if algo == "bonn":
+    if algo != "rpg":
         # Each recorded episode starts at a reset: no previous action in x at t = 0, one after.
         x = batch.observations["x"]
         assert th.all(x[0] == 0)
@@ -96,7 +98,7 @@ def test_training_changes_parameters_and_logs() -> None:
     assert model.num_timesteps >= 200
 
 
-@pytest.mark.parametrize("algo", ["bonn", "rpg"])
+@pytest.mark.parametrize("algo", ["bonn", "dbonn", "rpg"])
 def test_seeded_runs_are_reproducible(algo: str) -> None:
     runs = []
     for _ in range(2):
@@ -125,7 +127,7 @@ print(json.dumps(out))
 """
 
 
-@pytest.mark.parametrize(("algo", "cls"), [("bonn", "BONN"), ("rpg", "RPG")])
+@pytest.mark.parametrize(("algo", "cls"), [("bonn", "BONN"), ("dbonn", "BONN"), ("rpg", "RPG")])
 def test_save_load_in_a_fresh_process(tmp_path: Path, algo: str, cls: str) -> None:
     model = make(algo, n_episodes=4, n_envs=2, seed=0, policy_kwargs={"n_gru": 7})
     model.learn(300)
@@ -149,7 +151,7 @@ def test_save_load_in_a_fresh_process(tmp_path: Path, algo: str, cls: str) -> No
     assert mine == here
     loaded = type(model).load(path)
     assert loaded.policy.n_gru == 7
-    if algo == "bonn":
+    if algo != "rpg":
         assert loaded.acquisition_cost == 0.5
         np.testing.assert_array_equal(loaded.moving_average(50), model.moving_average(50))
 
@@ -242,3 +244,31 @@ def test_wrapped_environments_are_used_as_they_are() -> None:
 def test_bad_input(build, error, match) -> None:
     with pytest.raises(error, match=match):
         build()
+
+
+def test_discrete_options_change_only_on_acquisitions_and_are_logged() -> None:
+    model = make("dbonn", n_episodes=6, n_envs=2, seed=3, policy_kwargs=dict(n_options=4))
+    collect(model)
+    batch = model.rollout_buffer.get()
+    sigma, index, mask = batch.actions[..., 0], batch.actions[..., 2], batch.mask
+    assert model.policy.n_options == 4
+    assert int(index.max()) < 4
+    for b in range(len(batch.lengths)):
+        length = int(batch.lengths[b])
+        current = -1  # no option before the first acquisition
+        for t in range(length):
+            if sigma[t, b] == 1:
+                current = int(index[t, b])
+                assert 0 <= current < 4
+            assert int(index[t, b]) == current
+    model.train()
+    logged = model.logger.name_to_value
+    chosen = index[mask & (sigma == 1)]
+    assert logged["rollout/options_used"] == len(th.unique(chosen))
+    # The index term joins the log-probability only where an option was drawn.
+    with th.no_grad():
+        scores = model.policy._option_scores(model.policy.x_net(batch.observations["x"]),
+                                             model.policy.y_net(batch.observations["y"]))  # fmt: skip
+    assert scores.shape[-1] == 4
+    with pytest.raises(ValueError, match="n_options"):
+        make("bonn", policy_kwargs=dict(n_options=0))

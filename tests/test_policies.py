@@ -46,12 +46,12 @@ def test_y_has_no_influence_without_acquisition(option_model: str) -> None:
         assert not np.array_equal(states[first], states_q[first])
 
 
-@pytest.mark.parametrize("algo", ["bonn", "rpg"])
+@pytest.mark.parametrize("algo", ["BonnPolicy", "DiscreteBonnPolicy", "GruPolicy"])
 def test_recurrent_predict_contract(algo: str) -> None:
     model = (
-        BONN("BonnPolicy", "CartPole-v1", acquisition_cost=0.5, seed=0)
-        if algo == "bonn"
-        else RPG("GruPolicy", "CartPole-v1", seed=0)
+        RPG("GruPolicy", "CartPole-v1", seed=0)
+        if algo == "GruPolicy"
+        else BONN(algo, "CartPole-v1", acquisition_cost=0.5, seed=0)
     )
     env = model.prepare_env("CartPole-v1", n_envs=3, seed=0)
     obs = env.reset()

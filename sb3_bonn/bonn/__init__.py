@@ -1,4 +1,4 @@
 from sb3_bonn.bonn.bonn import BONN
-from sb3_bonn.bonn.policies import BonnPolicy
+from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 
-__all__ = ["BONN", "BonnPolicy"]
+__all__ = ["BONN", "BonnPolicy", "DiscreteBonnPolicy"]

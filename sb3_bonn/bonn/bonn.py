@@ -10,7 +10,7 @@ from stable_baselines3.common.env_util import is_wrapped
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_bonn.bonn.policies import BonnPolicy
+from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 from sb3_bonn.common.buffers import EpisodeBatch
 from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient
 from sb3_bonn.common.policies import EpisodicRecurrentPolicy
@@ -31,7 +31,7 @@ class BONN(EpisodicPolicyGradient):
     environment (or a ``VecEnv`` of environments) that is already wrapped is used as it is,
     and its cost is the one used.
 
-    :param policy: ``"BonnPolicy"`` or a policy class.
+    :param policy: ``"BonnPolicy"``, ``"DiscreteBonnPolicy"`` (D-BONN, Section 4.3) or a policy class.
     :param env: a registered id, a ``gymnasium.Env`` or a ``VecEnv``.
     :param acquisition_cost: lambda, the cost of one acquisition of ``y`` (default 0.5 when the
         environment has to be wrapped; read from the wrapper otherwise).
@@ -46,7 +46,10 @@ class BONN(EpisodicPolicyGradient):
     """
 
     policy: BonnPolicy  # type: ignore[assignment]
-    policy_aliases: ClassVar[dict[str, type[EpisodicRecurrentPolicy]]] = {"BonnPolicy": BonnPolicy}  # type: ignore[assignment]
+    policy_aliases: ClassVar[dict[str, type[EpisodicRecurrentPolicy]]] = {  # type: ignore[assignment]
+        "BonnPolicy": BonnPolicy,
+        "DiscreteBonnPolicy": DiscreteBonnPolicy,
+    }
 
     def __init__(
         self,

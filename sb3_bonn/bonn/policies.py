@@ -41,6 +41,15 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     - the joint log-probability ``log P(sigma_t | h_{t-1}, x_t) + log P(a_t | h_t)`` of the
       update rule (equation 4).
 
+    D-BONN (Section 4.3, ``n_options=K``): the option model holds ``K`` learned embeddings
+    ``o^k`` and, on an acquisition, samples an index ``i_t ~ softmax_k l(o^k, x_t, y_t)`` with the
+    differentiable score ``l(o^k, x, y) = o^k . (W [x, y] + b)``; the actor restarts from
+    ``h_t = o^{i_t}``. The index is an internal action recorded as a third action column (the
+    current option, -1 before the first), and ``log P(i_t | y_t)`` joins the log-probability on
+    acquisition steps only (equation 5). The authors' code scores with a plain linear layer of
+    ``[y, x, a_prev]``; the score here involves the embeddings, as the paper's ``l(o_{i_t}, y_t)``
+    does, so that the embeddings are learned through the choice as well as through the actor.
+
     ``y_t`` enters nothing but the option model, whose output is selected only where
     ``sigma_t = 1``: on the other steps ``y_t`` reaches no action and no state. The recurrent
     state is ``(h, o_last)``. The value baseline (an addition to the paper, offered beside its
@@ -54,6 +63,9 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     :param n_y: size of the representation of ``y`` (``N_y``).
     :param n_gru: size of the actor's and the option model's states (``N_gru``).
     :param option_model: ``"gru"`` (Section 3.1) or ``"linear"`` (Section 5.2).
+    :param n_options: ``K`` for D-BONN (Section 4.3): the option model becomes a choice among
+        ``K`` learned option embeddings (``option_model`` is then unused); ``None``: continuous
+        options.
     :param use_sde: must be False.
     :param optimizer_class: the optimizer (Adam in the paper).
     :param optimizer_kwargs: its keyword arguments.
@@ -68,6 +80,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         n_y: int = 5,
         n_gru: int = 5,
         option_model: OptionModel = "gru",
+        n_options: int | None = None,
         use_sde: bool = False,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -86,6 +99,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             raise ValueError(f"n_x, n_y and n_gru must be >= 1, got {n_x}, {n_y}, {n_gru}")
         if option_model not in ("gru", "linear"):
             raise ValueError(f"option_model must be 'gru' or 'linear', got {option_model!r}")
+        if n_options is not None and (int(n_options) != n_options or n_options < 1):
+            raise ValueError(f"n_options must be an integer >= 1 (or None for continuous options), got {n_options}")
         super().__init__(
             observation_space,
             action_space,
@@ -96,16 +111,24 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         )
         self.n_x, self.n_y, self.n_gru = n_x, n_y, n_gru
         self.option_model = option_model
-        self.state_sizes = (n_gru, n_gru)
+        self.n_options = None if n_options is None else int(n_options)
+        # The state: h, the last option, and for D-BONN the index of the current option + 1 (0: none yet).
+        self.state_sizes = (n_gru, n_gru) if self.n_options is None else (n_gru, n_gru, 1)
         x_dim = observation_space["x"].shape[0]
         y_dim = observation_space["y"].shape[0]
         self.x_net = nn.Sequential(nn.Linear(x_dim, n_x), nn.ReLU())
         self.y_net = nn.Sequential(nn.Linear(y_dim, n_y), nn.ReLU())
         self.acquisition_net = nn.Linear(n_gru + n_x, 1)
         nn.init.zeros_(self.acquisition_net.bias)
-        self.option_net: nn.Module = (
-            nn.GRUCell(n_x + n_y, n_gru) if option_model == "gru" else nn.Sequential(nn.Linear(n_x + n_y, n_gru), nn.Tanh())
-        )
+        if self.n_options is None:
+            self.option_net: nn.Module = (
+                nn.GRUCell(n_x + n_y, n_gru)
+                if option_model == "gru"
+                else nn.Sequential(nn.Linear(n_x + n_y, n_gru), nn.Tanh())
+            )
+        else:
+            self.option_embeddings = nn.Parameter(th.empty(self.n_options, n_gru).uniform_(-1.0, 1.0))
+            self.option_score = nn.Linear(n_x + n_y, n_gru)
         self.actor_gru = nn.GRUCell(n_x, n_gru)
         self.action_net = nn.Linear(n_gru, int(action_space.nvec[1]))
         self.value_net = nn.Linear(n_gru + n_x, 1)
@@ -118,6 +141,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             n_y=self.n_y,
             n_gru=self.n_gru,
             option_model=self.option_model,
+            n_options=self.n_options,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
         )
@@ -132,49 +156,104 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         """``[h_{t-1}, x_t]``: what the acquisition model and the value baseline see."""
         return th.cat([h_prev, x_repr], dim=-1)
 
-    def _transition(
-        self, x_repr: th.Tensor, y_repr: th.Tensor, h_prev: th.Tensor, o_last: th.Tensor, sigma: th.Tensor
-    ) -> tuple[th.Tensor, th.Tensor]:
-        """The option and actor models: ``(h_t, o_last)`` after a step with acquisition choice ``sigma``."""
-        acquired = sigma.bool().unsqueeze(-1)
+    def _option(self, x_repr: th.Tensor, y_repr: th.Tensor, o_last: th.Tensor) -> th.Tensor:
+        """The continuous option model: ``o_t = gru_opt([x_t, y_t], o_last)`` or ``tanh(W [x_t, y_t])``."""
         option_in = th.cat([x_repr, y_repr], dim=-1)
-        option = self.option_net(option_in, o_last) if self.option_model == "gru" else self.option_net(option_in)
+        return self.option_net(option_in, o_last) if self.option_model == "gru" else self.option_net(option_in)
+
+    def _option_scores(self, x_repr: th.Tensor, y_repr: th.Tensor) -> th.Tensor:
+        """D-BONN's ``l(o^k, x_t, y_t)`` for every ``k``, the logits of the option index."""
+        return self.option_score(th.cat([x_repr, y_repr], dim=-1)) @ self.option_embeddings.T
+
+    def _transition(
+        self, x_repr: th.Tensor, option: th.Tensor, h_prev: th.Tensor, o_last: th.Tensor, sigma: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """The actor model: ``(h_t, o_last)`` after a step with acquisition choice ``sigma``."""
+        acquired = sigma.bool().unsqueeze(-1)
         # torch.where selects, it does not mix: where sigma = 0 the option (and so y) reaches
         # neither the value nor the gradient of h and o_last.
         h = th.where(acquired, option, self.actor_gru(x_repr, h_prev))
         return h, th.where(acquired, option, o_last)
 
+    def batch_statistics(self, actions: np.ndarray, mask: np.ndarray) -> dict[str, float]:
+        if self.n_options is None:
+            return {}
+        chosen = actions[..., 2][mask & (actions[..., 0] == 1)]
+        usage = np.bincount(chosen, minlength=self.n_options) / max(len(chosen), 1)
+        used = usage[usage > 0]
+        return {
+            "rollout/options_used": float(len(used)),
+            "rollout/option_choice_entropy": float(-(used * np.log(used)).sum()),
+        }
+
     def step(
         self, obs: TensorObs, state: RecurrentState, deterministic: bool = False
     ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
         assert isinstance(obs, dict)
-        h_prev, o_last = state
+        h_prev, o_last = state[:2]
         x_repr = self.x_net(obs["x"].float())
+        y_repr = self.y_net(obs["y"].float())
         acq_logit = self.acquisition_net(self._decision_inputs(h_prev, x_repr)).squeeze(-1)
         sigma = sample_bernoulli(acq_logit, deterministic)
-        h, o_last = self._transition(x_repr, self.y_net(obs["y"].float()), h_prev, o_last, sigma)
+        log_p, _ = bernoulli_log_prob_entropy(acq_logit, sigma)
+        if self.n_options is None:
+            option = self._option(x_repr, y_repr, o_last)
+        else:
+            scores = self._option_scores(x_repr, y_repr)
+            index = sample_categorical(scores, deterministic)
+            log_p_index, _ = categorical_log_prob_entropy(scores, index)
+            log_p = log_p + sigma * log_p_index
+            option = self.option_embeddings[index]
+            current = th.where(sigma.bool(), index + 1, state[2].squeeze(-1).long())
+        h, o_last = self._transition(x_repr, option, h_prev, o_last, sigma)
         logits = self.action_net(h)
         action = sample_categorical(logits, deterministic)
-        log_p_sigma, _ = bernoulli_log_prob_entropy(acq_logit, sigma)
         log_p_action, _ = categorical_log_prob_entropy(logits, action)
-        return th.stack([sigma, action], dim=-1), log_p_sigma + log_p_action, (h, o_last)
+        if self.n_options is None:
+            return th.stack([sigma, action], dim=-1), log_p + log_p_action, (h, o_last)
+        actions = th.stack([sigma, action, current - 1], dim=-1)
+        return actions, log_p + log_p_action, (h, o_last, current.unsqueeze(-1).float())
 
     def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
         assert isinstance(obs, dict)
         x_repr = self.x_net(obs["x"].float())
         y_repr = self.y_net(obs["y"].float())
         sigma = actions[..., 0]
-        h, o_last = self.initial_state(actions.shape[1])
+        h, o_last = self.initial_state(actions.shape[1])[:2]
+        if self.n_options is not None:
+            # The index column holds the current option; on acquisition steps, the one just drawn.
+            index = actions[..., 2].clamp(min=0)
+            options = self.option_embeddings[index]
         h_prev_seq, h_seq = [], []
         for t in range(actions.shape[0]):
             h_prev_seq.append(h)
-            h, o_last = self._transition(x_repr[t], y_repr[t], h, o_last, sigma[t])
+            option = options[t] if self.n_options is not None else self._option(x_repr[t], y_repr[t], o_last)
+            h, o_last = self._transition(x_repr[t], option, h, o_last, sigma[t])
             h_seq.append(h)
         # The decisions given the states are batched over the whole episode after the recurrence.
         decision_in = self._decision_inputs(th.stack(h_prev_seq), x_repr)
         log_p_sigma, ent_sigma = bernoulli_log_prob_entropy(self.acquisition_net(decision_in).squeeze(-1), sigma)
         log_p_action, ent_action = categorical_log_prob_entropy(self.action_net(th.stack(h_seq)), actions[..., 1])
+        log_p, entropy = log_p_sigma + log_p_action, ent_sigma + ent_action
+        if self.n_options is not None:
+            # Equation (5): the option index is a choice only where an acquisition was made.
+            log_p_index, ent_index = categorical_log_prob_entropy(self._option_scores(x_repr, y_repr), index)
+            log_p, entropy = log_p + sigma * log_p_index, entropy + sigma * ent_index
         # The critic reads the recurrent state without shaping it: returns are large next to the
         # log-probabilities, and a shared gradient would let the value loss drive the policy.
         values = self.value_net(decision_in.detach()).squeeze(-1)
-        return EpisodeEvaluation(log_p_sigma + log_p_action, ent_sigma + ent_action, values)
+        return EpisodeEvaluation(log_p, entropy, values)
+
+
+class DiscreteBonnPolicy(BonnPolicy):
+    """
+    D-BONN (Section 4.3): :class:`BonnPolicy` with ``K`` discrete options, 9 unless
+    ``n_options`` says otherwise (the paper's 2 x 2 rooms experiment).
+
+    :param args: the arguments of :class:`BonnPolicy`.
+    :param n_options: ``K``.
+    :param kwargs: the keywords of :class:`BonnPolicy`.
+    """
+
+    def __init__(self, *args: Any, n_options: int = 9, **kwargs: Any) -> None:
+        super().__init__(*args, n_options=n_options, **kwargs)

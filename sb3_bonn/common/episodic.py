@@ -282,6 +282,8 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         self.logger.record("train/value_loss", value_loss.item())
         self.logger.record("train/grad_norm", grad_norm.item())
         self.logger.record("train/episodes", len(batch.lengths))
+        for key, value in self.policy.batch_statistics(batch.actions.cpu().numpy(), mask_np).items():
+            self.logger.record(key, value)
 
     def dump_logs(self, iteration: int = 0) -> None:
         """Write the SB3 statistics and the acquisition statistics of the last episodes."""

@@ -132,6 +132,10 @@ class EpisodicRecurrentPolicy(BasePolicy):
         """Whether each recorded action used the costly observation ``y``; a plain recurrent policy always does."""
         return np.ones(actions.shape[:-1], dtype=np.float64)
 
+    def batch_statistics(self, actions: np.ndarray, mask: np.ndarray) -> dict[str, float]:
+        """Logger keys and values about a batch's recorded actions ``(T, B, k)`` (nothing by default)."""
+        return {}
+
     def _features(self, obs: TensorObs, lead_dims: int) -> th.Tensor:
         """
         Features of observations with ``lead_dims`` batch axes in front (1 for ``(n, ...)``,
