@@ -272,3 +272,23 @@ def test_discrete_options_change_only_on_acquisitions_and_are_logged() -> None:
     assert scores.shape[-1] == 4
     with pytest.raises(ValueError, match="n_options"):
         make("bonn", policy_kwargs=dict(n_options=0))
+
+
+@pytest.mark.parametrize("gate", ["coin", "periodic"])
+def test_control_gates_acquire_at_their_rate(gate: str) -> None:
+    model = make("bonn", n_episodes=8, n_envs=2, seed=4, policy_kwargs=dict(gate=gate, gate_rate=0.25))
+    collect(model)
+    batch = model.rollout_buffer.get()
+    sigma, mask = batch.actions[..., 0], batch.mask
+    with th.no_grad():
+        evaluation = model.policy.evaluate_episodes(batch.observations, batch.actions)
+    np.testing.assert_allclose(evaluation.log_prob[mask].numpy(), batch.log_probs[mask].numpy(), atol=1e-5)
+    if gate == "periodic":
+        t = th.arange(sigma.shape[0]).unsqueeze(-1).expand_as(sigma)
+        assert th.equal(sigma[mask], (t[mask] % 4 == 0).long())
+    else:
+        n = int(mask.sum())
+        rate = float(sigma[mask].float().mean())
+        assert abs(rate - 0.25) < 4 * np.sqrt(0.25 * 0.75 / n)
+    with pytest.raises(ValueError, match="gate_rate"):
+        make("bonn", policy_kwargs=dict(gate=gate))

@@ -19,6 +19,8 @@ from sb3_bonn.common.distributions import (
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, RecurrentState, TensorObs
 
 OptionModel = Literal["gru", "linear"]
+Gate = Literal["learned", "coin", "periodic"]
+SURE = 50.0  # a logit whose Bernoulli is certain in float32, with finite log-probability and entropy
 
 
 class BonnPolicy(EpisodicRecurrentPolicy):
@@ -66,6 +68,11 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     :param n_options: ``K`` for D-BONN (Section 4.3): the option model becomes a choice among
         ``K`` learned option embeddings (``option_model`` is then unused); ``None``: continuous
         options.
+    :param gate: the acquisition model: ``"learned"`` (the paper's), or one of the two controls
+        that show what learning *when* to acquire is worth: ``"coin"``, acquire with probability
+        ``gate_rate`` at every step, and ``"periodic"``, acquire at ``t = 0`` and then every
+        ``round(1 / gate_rate)`` steps. The rest of the model is trained as usual.
+    :param gate_rate: the acquisition rate of the control gates.
     :param use_sde: must be False.
     :param optimizer_class: the optimizer (Adam in the paper).
     :param optimizer_kwargs: its keyword arguments.
@@ -81,6 +88,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         n_gru: int = 5,
         option_model: OptionModel = "gru",
         n_options: int | None = None,
+        gate: Gate = "learned",
+        gate_rate: float | None = None,
         use_sde: bool = False,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -99,6 +108,10 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             raise ValueError(f"n_x, n_y and n_gru must be >= 1, got {n_x}, {n_y}, {n_gru}")
         if option_model not in ("gru", "linear"):
             raise ValueError(f"option_model must be 'gru' or 'linear', got {option_model!r}")
+        if gate not in ("learned", "coin", "periodic"):
+            raise ValueError(f"gate must be 'learned', 'coin' or 'periodic', got {gate!r}")
+        if gate != "learned" and (gate_rate is None or not 0.0 < gate_rate <= 1.0):
+            raise ValueError(f"the {gate} gate needs a gate_rate in (0, 1], got {gate_rate}")
         if n_options is not None and (int(n_options) != n_options or n_options < 1):
             raise ValueError(f"n_options must be an integer >= 1 (or None for continuous options), got {n_options}")
         super().__init__(
@@ -112,8 +125,10 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         self.n_x, self.n_y, self.n_gru = n_x, n_y, n_gru
         self.option_model = option_model
         self.n_options = None if n_options is None else int(n_options)
-        # The state: h, the last option, and for D-BONN the index of the current option + 1 (0: none yet).
-        self.state_sizes = (n_gru, n_gru) if self.n_options is None else (n_gru, n_gru, 1)
+        self.gate, self.gate_rate = gate, None if gate_rate is None else float(gate_rate)
+        # The state: h, the last option, and two counters: the D-BONN option index + 1 (0: none
+        # yet) and the steps taken in the episode (for the periodic gate).
+        self.state_sizes = (n_gru, n_gru, 2)
         x_dim = observation_space["x"].shape[0]
         y_dim = observation_space["y"].shape[0]
         self.x_net = nn.Sequential(nn.Linear(x_dim, n_x), nn.ReLU())
@@ -142,6 +157,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             n_gru=self.n_gru,
             option_model=self.option_model,
             n_options=self.n_options,
+            gate=self.gate,
+            gate_rate=self.gate_rate,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
         )
@@ -155,6 +172,23 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     def _decision_inputs(self, h_prev: th.Tensor, x_repr: th.Tensor) -> th.Tensor:
         """``[h_{t-1}, x_t]``: what the acquisition model and the value baseline see."""
         return th.cat([h_prev, x_repr], dim=-1)
+
+    def _acquisition_logit(self, decision_in: th.Tensor, t: th.Tensor) -> th.Tensor:
+        """
+        The acquisition model, ``logit P(sigma_t = 1) = f_acq(h_{t-1}, x_t)``, or a control gate.
+
+        :param decision_in: ``[h_{t-1}, x_t]``.
+        :param t: the time step in the episode, broadcastable to the logit's shape.
+        """
+        if self.gate == "learned":
+            return self.acquisition_net(decision_in).squeeze(-1)
+        assert self.gate_rate is not None
+        shape = decision_in.shape[:-1]
+        if self.gate == "coin":
+            rate = min(self.gate_rate, 1.0 - 1e-6)
+            return th.full(shape, float(np.log(rate / (1.0 - rate))), device=decision_in.device)
+        period = max(1, round(1.0 / self.gate_rate))
+        return th.where(t.expand(shape) % period == 0, SURE, -SURE).to(decision_in.dtype)
 
     def _option(self, x_repr: th.Tensor, y_repr: th.Tensor, o_last: th.Tensor) -> th.Tensor:
         """The continuous option model: ``o_t = gru_opt([x_t, y_t], o_last)`` or ``tanh(W [x_t, y_t])``."""
@@ -190,12 +224,13 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         self, obs: TensorObs, state: RecurrentState, deterministic: bool = False
     ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
         assert isinstance(obs, dict)
-        h_prev, o_last = state[:2]
+        h_prev, o_last, counters = state
         x_repr = self.x_net(obs["x"].float())
         y_repr = self.y_net(obs["y"].float())
-        acq_logit = self.acquisition_net(self._decision_inputs(h_prev, x_repr)).squeeze(-1)
+        acq_logit = self._acquisition_logit(self._decision_inputs(h_prev, x_repr), counters[:, 1].long())
         sigma = sample_bernoulli(acq_logit, deterministic)
         log_p, _ = bernoulli_log_prob_entropy(acq_logit, sigma)
+        current = counters[:, 0].long()
         if self.n_options is None:
             option = self._option(x_repr, y_repr, o_last)
         else:
@@ -204,22 +239,21 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             log_p_index, _ = categorical_log_prob_entropy(scores, index)
             log_p = log_p + sigma * log_p_index
             option = self.option_embeddings[index]
-            current = th.where(sigma.bool(), index + 1, state[2].squeeze(-1).long())
+            current = th.where(sigma.bool(), index + 1, current)
         h, o_last = self._transition(x_repr, option, h_prev, o_last, sigma)
         logits = self.action_net(h)
         action = sample_categorical(logits, deterministic)
         log_p_action, _ = categorical_log_prob_entropy(logits, action)
-        if self.n_options is None:
-            return th.stack([sigma, action], dim=-1), log_p + log_p_action, (h, o_last)
-        actions = th.stack([sigma, action, current - 1], dim=-1)
-        return actions, log_p + log_p_action, (h, o_last, current.unsqueeze(-1).float())
+        columns = [sigma, action] if self.n_options is None else [sigma, action, current - 1]
+        counters = th.stack([current.float(), counters[:, 1] + 1], dim=-1)
+        return th.stack(columns, dim=-1), log_p + log_p_action, (h, o_last, counters)
 
     def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
         assert isinstance(obs, dict)
         x_repr = self.x_net(obs["x"].float())
         y_repr = self.y_net(obs["y"].float())
         sigma = actions[..., 0]
-        h, o_last = self.initial_state(actions.shape[1])[:2]
+        h, o_last, _ = self.initial_state(actions.shape[1])
         if self.n_options is not None:
             # The index column holds the current option; on acquisition steps, the one just drawn.
             index = actions[..., 2].clamp(min=0)
@@ -232,7 +266,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             h_seq.append(h)
         # The decisions given the states are batched over the whole episode after the recurrence.
         decision_in = self._decision_inputs(th.stack(h_prev_seq), x_repr)
-        log_p_sigma, ent_sigma = bernoulli_log_prob_entropy(self.acquisition_net(decision_in).squeeze(-1), sigma)
+        steps = th.arange(actions.shape[0], device=actions.device).unsqueeze(-1)
+        log_p_sigma, ent_sigma = bernoulli_log_prob_entropy(self._acquisition_logit(decision_in, steps), sigma)
         log_p_action, ent_action = categorical_log_prob_entropy(self.action_net(th.stack(h_seq)), actions[..., 1])
         log_p, entropy = log_p_sigma + log_p_action, ent_sigma + ent_action
         if self.n_options is not None:
