@@ -17,6 +17,9 @@ import gymnasium as gym
 import torch as th
 import yaml
 from gymnasium.envs.registration import load_env_creator
+from sb3_contrib import RecurrentPPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import LinearSchedule
 
@@ -27,8 +30,9 @@ from sb3_bonn.common.wrappers import ActionNoiseWrapper
 from sb3_bonn.rpg import RPG
 from sb3_bonn_envs.noise import check_epsilon
 
-ALGOS: dict[str, type[EpisodicPolicyGradient]] = {"bonn": BONN, "rpg": RPG}
-DEFAULT_POLICY = {"bonn": "BonnPolicy", "rpg": "GruPolicy"}
+# RecurrentPPO is the peer a user would pick instead: an LSTM policy on the full observation.
+ALGOS: dict[str, type[BaseAlgorithm]] = {"bonn": BONN, "rpg": RPG, "recurrent_ppo": RecurrentPPO}
+DEFAULT_POLICY = {"bonn": "BonnPolicy", "rpg": "GruPolicy", "recurrent_ppo": "MlpLstmPolicy"}
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "benchmarks" / "hyperparams"
 DEFAULT_TIMESTEPS = 1_000_000
 
@@ -121,11 +125,11 @@ def train(
     hyperparams: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     progress_bar: bool = False,
-) -> EpisodicPolicyGradient:
+) -> BaseAlgorithm:
     """
     Build a model from the YAML hyperparameters and the given overrides, and train it.
 
-    :param algo: ``"bonn"`` or ``"rpg"``.
+    :param algo: ``"bonn"``, ``"rpg"`` or ``"recurrent_ppo"``.
     :param env_id: the environment id.
     :param timesteps: training steps (default: the file's ``n_timesteps``).
     :param seed: the seed.
@@ -135,7 +139,8 @@ def train(
     :param n_envs: parallel environments.
     :param tensorboard_log: TensorBoard folder.
     :param hyperparams: a YAML file or folder (see :func:`load_hyperparams`).
-    :param overrides: further constructor keywords, applied last.
+    :param overrides: further constructor keywords, applied last (``policy_kwargs`` are merged
+        into the file's).
     :param progress_bar: show a progress bar.
     :return: the trained model.
     """
@@ -149,24 +154,32 @@ def train(
     if algo == "bonn":
         flags.update(acquisition_cost=acquisition_cost, low_level=low_level)
     elif acquisition_cost is not None or low_level is not None:
-        raise ValueError("--acquisition-cost and --low-level are for BONN: R-PG observes everything")
+        raise ValueError("--acquisition-cost and --low-level are for BONN: the other algorithms observe everything")
     params.update({k: v for k, v in flags.items() if v is not None})
-    params.update(overrides or {})
+    overrides = dict(overrides or {})
+    if "policy_kwargs" in overrides:
+        overrides["policy_kwargs"] = {**params.get("policy_kwargs", {}), **overrides["policy_kwargs"]}
+    params.update(overrides)
     if n_timesteps < 1:
         raise ValueError(f"timesteps must be >= 1, got {n_timesteps}")
-    model = ALGOS[algo](policy, make_env_source(env_id, epsilon), **params)
+    source = make_env_source(env_id, epsilon)
+    cls = ALGOS[algo]
+    if issubclass(cls, EpisodicPolicyGradient):
+        model: BaseAlgorithm = cls(policy, source, **params)
+    else:
+        model = cls(policy, make_vec_env(source, n_envs=params.pop("n_envs", 1), seed=seed), **params)
     return model.learn(n_timesteps, progress_bar=progress_bar)
 
 
-def load_model(path: str | Path) -> EpisodicPolicyGradient:
-    """Load a saved BONN or RPG, whichever the file holds."""
+def load_model(path: str | Path) -> BaseAlgorithm:
+    """Load a saved BONN, RPG or RecurrentPPO, whichever the file holds."""
     data, _, _ = load_from_zip_file(path, load_data=True)
     assert data is not None
     policy_class = data["policy_class"]
     for cls in ALGOS.values():
         if any(policy_class is alias for alias in cls.policy_aliases.values()):
             return cls.load(path)
-    raise ValueError(f"{path} holds a {policy_class.__name__}, which is neither a BONN nor an RPG policy")
+    raise ValueError(f"{path} holds a {policy_class.__name__}, which is not a policy of {sorted(ALGOS)}")
 
 
 def format_result(result: dict[str, float]) -> str:
@@ -189,7 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     tr = sub.add_parser("train", help="train BONN or R-PG")
-    tr.add_argument("--algo", choices=sorted(ALGOS), required=True)
+    tr.add_argument("--algo", choices=sorted(ALGOS), required=True, help="recurrent_ppo: sb3-contrib's, as a peer")
     tr.add_argument("--acquisition-cost", type=float, help="lambda, the cost of acquiring y (BONN)")
     _add_env_flags(tr)
     tr.add_argument("--n-envs", type=int)
@@ -211,12 +224,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _check_low_level(model: EpisodicPolicyGradient, low_level: list[int] | list[str] | None) -> None:
+def _check_low_level(model: BaseAlgorithm, low_level: list[int] | list[str] | None) -> None:
     """``eval --low-level`` must name the split the model was trained with, which evaluation reuses."""
     if low_level is None:
         return
     if not isinstance(model, BONN):
-        raise ValueError("--low-level is for BONN models: R-PG observes everything")
+        raise ValueError("--low-level is for BONN models: the other algorithms observe everything")
     if low_level != model.low_level:
         raise ValueError(f"the model was trained with low_level={model.low_level}, not {low_level}")
 

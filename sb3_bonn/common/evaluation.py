@@ -4,15 +4,19 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient
 
 
 def evaluate(
-    model: EpisodicPolicyGradient,
+    model: BaseAlgorithm,
     env: EnvSource,
     n_eval_episodes: int = 100,
     deterministic: bool = False,
@@ -23,7 +27,8 @@ def evaluate(
     Run ``n_eval_episodes`` episodes and report them as the paper's Table 1 does (Section 5):
     the task reward, without the acquisition cost, and ``%obs``.
 
-    :param model: a trained BONN or RPG.
+    :param model: a trained BONN or RPG, or any SB3 model (such as a peer trained on the full
+        observation, which then observes at every step).
     :param env: an id (or a function making an environment), an environment or a ``VecEnv``;
         an id or an unwrapped environment is
         wrapped the way the model was trained (same acquisition cost and ``low_level``).
@@ -39,7 +44,15 @@ def evaluate(
         raise ValueError(f"n_eval_episodes must be >= 1, got {n_eval_episodes}")
     if seed is not None:
         th.manual_seed(seed)
-    vec_env = model.prepare_env(env, n_envs=min(n_envs, n_eval_episodes), seed=seed)
+    n_envs = min(n_envs, n_eval_episodes)
+    if isinstance(model, EpisodicPolicyGradient):
+        vec_env = model.prepare_env(env, n_envs=n_envs, seed=seed)
+    elif isinstance(env, VecEnv):
+        vec_env = env
+    elif isinstance(env, gym.Env):
+        vec_env = make_vec_env(lambda: env, n_envs=1, seed=seed)
+    else:
+        vec_env = make_vec_env(env, n_envs=n_envs, seed=seed)
     n = vec_env.num_envs
     task_return, acquired, length = np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
     episodes: list[tuple[float, float, int]] = []
