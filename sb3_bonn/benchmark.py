@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import multiprocessing
 import os
@@ -34,7 +35,8 @@ class RunSpec:
     :param epsilon: action noise.
     :param low_level: what goes to ``x`` (BONN; ``None``: blind).
     :param timesteps: training steps (``None``: the hyperparameter file's).
-    :param overrides: further constructor keywords, as sorted ``(name, value)`` pairs.
+    :param gate: BONN's acquisition gate: ``"learned"``, or a control, ``"coin"`` or ``"periodic"``.
+    :param gate_rate: the acquisition rate of a control gate.
     """
 
     env: str
@@ -44,12 +46,18 @@ class RunSpec:
     epsilon: float = 0.0
     low_level: tuple[Any, ...] | None = None
     timesteps: int | None = None
-    overrides: tuple[tuple[str, Any], ...] = ()
+    gate: str = "learned"
+    gate_rate: float | None = None
 
     @property
     def key(self) -> str:
         """A stable name of the run: what a restarted sweep matches finished lines by."""
         return json.dumps(asdict(self), sort_keys=True, separators=(",", ":"))
+
+    @property
+    def label(self) -> str:
+        """The algorithm's name in tables: ``bonn``, ``bonn-coin``, ``rpg``, ..."""
+        return self.algo if self.gate == "learned" else f"{self.algo}-{self.gate}"
 
 
 def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str | None = None) -> dict[str, Any]:
@@ -72,7 +80,7 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
         epsilon=spec.epsilon,
         tensorboard_log=tensorboard_log,
         hyperparams=hyperparams,
-        overrides=dict(spec.overrides),
+        overrides={"policy_kwargs": {"gate": spec.gate, "gate_rate": spec.gate_rate}} if spec.gate != "learned" else None,
     )
     wall = time.perf_counter() - start
     env = make_env_source(spec.env, spec.epsilon)
@@ -82,7 +90,7 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
         "key": spec.key,
         "env": spec.env,
         "epsilon": spec.epsilon,
-        "algo": spec.algo,
+        "algo": spec.label,
         "lambda": spec.acquisition_cost if spec.acquisition_cost is not None else "",
         "low_level": " ".join(map(str, spec.low_level)) if spec.low_level else "",
         "seed": spec.seed,
@@ -102,7 +110,10 @@ def read_results(path: str | Path) -> list[dict[str, str]]:
     if not path.exists():
         return []
     with path.open(newline="") as f:
-        rows = list(csv.DictReader(f))
+        reader = csv.DictReader(f)
+        if reader.fieldnames != FIELDS:
+            raise ValueError(f"{path} is not a results file of this version (columns {reader.fieldnames}): move it away")
+        rows = list(reader)
     return [r for r in rows if None not in r and all(r.get(k) not in (None, "") for k in ("key", "reward_mean", "wall_s"))]
 
 
@@ -171,7 +182,7 @@ def run_sweep(
                     elapsed = time.perf_counter() - start
                     left = elapsed / finished * (len(todo) - finished)
                     log(
-                        f"[{total - len(todo) + finished}/{total}] {spec.env} eps={spec.epsilon} {spec.algo} "
+                        f"[{total - len(todo) + finished}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
                         f"lambda={spec.acquisition_cost} seed={spec.seed}: reward {row['reward_mean']:.1f}, "
                         f"obs {row['obs_fraction']:.3f} ({row['wall_s']:.0f} s); {elapsed:.0f} s elapsed, ~{left:.0f} s left"
                     )
@@ -195,3 +206,70 @@ def group(rows: Iterable[dict[str, str]], *fields: str) -> dict[tuple[str, ...],
     for r in rows:
         out.setdefault(tuple(r[f] for f in fields), []).append(r)
     return out
+
+
+# --------------------------------------------------------------------------- Table 1
+# (env, epsilon, algo, lambda) -> the paper's (reward, %obs) (Table 1; anchors of this project).
+PAPER_TABLE1: dict[tuple[str, float, str, float | None], tuple[float, float]] = {
+    ("CartPole-v0", 0.0, "rpg", None): (200.0, 1.0),
+    ("CartPole-v0", 0.0, "bonn", 0.5): (199.7, 0.06),
+    ("CartPole-v0", 0.0, "bonn", 1.0): (190.3, 0.05),
+    ("CartPole-v0", 0.25, "rpg", None): (196.0, 1.0),
+    ("CartPole-v0", 0.25, "bonn", 0.5): (181.6, 0.26),
+    ("CartPole-v0", 0.25, "bonn", 1.0): (172.2, 0.20),
+    ("Rooms3x3-v0", 0.0, "rpg", None): (-3.3, 1.0),
+    ("Rooms3x3-v0", 0.0, "bonn", 1.0): (-7.4, 0.36),
+    ("Rooms3x3-v0", 0.25, "rpg", None): (-14.9, 1.0),
+    ("Rooms3x3-v0", 0.25, "bonn", 1.0): (-16.3, 0.61),
+    ("LunarLander-v3", 0.0, "rpg", None): (227.3, 1.0),
+    ("LunarLander-v3", 0.0, "bonn", 0.5): (221.2, 0.16),
+    ("LunarLander-v3", 0.0, "bonn", 5.0): (210.5, 0.06),
+    ("LunarLander-v3", 0.25, "rpg", None): (109.3, 1.0),
+    ("LunarLander-v3", 0.25, "bonn", 0.5): (91.6, 0.07),
+    ("LunarLander-v3", 0.25, "bonn", 5.0): (90.4, 0.04),
+}
+CONTROLS = ("coin", "periodic")
+
+
+def table1_rows(selection: Sequence[str] | None = None) -> list[tuple[str, float]]:
+    """
+    The (env, epsilon) rows of Table 1, optionally filtered by ``ENV`` or ``ENV:EPSILON`` names.
+
+    :raises ValueError: for a name that matches no row.
+    """
+    rows = list(dict.fromkeys((env, eps) for env, eps, _, _ in PAPER_TABLE1))
+    if not selection:
+        return rows
+    chosen = []
+    for name in selection:
+        env, _, eps = name.partition(":")
+        match = [r for r in rows if r[0] == env and (not eps or r[1] == float(eps))]
+        if not match:
+            raise ValueError(f"{name!r} is not a row of Table 1: choose from {sorted({f'{e}:{p}' for e, p in rows})}")
+        chosen += [r for r in match if r not in chosen]
+    return chosen
+
+
+def table1_specs(rows: Sequence[tuple[str, float]], seeds: int, timesteps: int | None = None) -> list[RunSpec]:
+    """The learned runs of Table 1 (R-PG, BONN, and RecurrentPPO beside them) for ``rows``."""
+    specs = []
+    for env, eps in rows:
+        for seed in range(seeds):
+            for (e, p, algo, cost), _ in PAPER_TABLE1.items():
+                if (e, p) == (env, eps):
+                    specs.append(RunSpec(env, algo, seed, acquisition_cost=cost, epsilon=eps, timesteps=timesteps))
+            specs.append(RunSpec(env, "recurrent_ppo", seed, epsilon=eps, timesteps=timesteps))
+    return specs
+
+
+def control_specs(bonn_rows: Iterable[dict[str, str]]) -> list[RunSpec]:
+    """
+    The controls of each finished BONN run: the same architecture and budget with the learned
+    gate replaced by a coin, and by a fixed period, acquiring at the rate BONN was measured at.
+    """
+    specs = []
+    for r in bonn_rows:
+        spec = RunSpec(**json.loads(r["key"]))
+        rate = max(float(r["obs_fraction"]), 1e-3)
+        specs += [dataclasses.replace(spec, gate=gate, gate_rate=round(rate, 4)) for gate in CONTROLS]
+    return specs
