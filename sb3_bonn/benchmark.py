@@ -105,16 +105,29 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
 
 
 def read_results(path: str | Path) -> list[dict[str, str]]:
-    """The finished runs of a results file; a line cut short by a stopped sweep is not a result."""
+    """
+    The finished runs of a results file. Each run is one line (no field holds a newline), read
+    on its own, so that a line cut short by a stopped sweep is dropped without touching the next.
+    """
     path = Path(path)
     if not path.exists():
         return []
-    with path.open(newline="") as f:
-        reader = csv.DictReader(f)
-        if reader.fieldnames != FIELDS:
-            raise ValueError(f"{path} is not a results file of this version (columns {reader.fieldnames}): move it away")
-        rows = list(reader)
-    return [r for r in rows if None not in r and all(r.get(k) not in (None, "") for k in ("key", "reward_mean", "wall_s"))]
+    lines = path.read_text().splitlines()
+    if not lines:
+        return []
+    header = next(csv.reader(lines[:1]))
+    if header != FIELDS:
+        raise ValueError(f"{path} is not a results file of this version (columns {header}): move it away")
+    rows = []
+    for line in lines[1:]:
+        try:
+            values = next(csv.reader([line]), [])
+        except csv.Error:
+            continue
+        row = dict(zip(FIELDS, values, strict=False))
+        if len(values) == len(FIELDS) and row["key"].startswith("{") and row["key"].endswith("}") and row["wall_s"]:
+            rows.append(row)
+    return rows
 
 
 def _append(path: Path, row: dict[str, Any]) -> None:
@@ -273,3 +286,183 @@ def control_specs(bonn_rows: Iterable[dict[str, str]]) -> list[RunSpec]:
         rate = max(float(r["obs_fraction"]), 1e-3)
         specs += [dataclasses.replace(spec, gate=gate, gate_rate=round(rate, 4)) for gate in CONTROLS]
     return specs
+
+
+def _mean_std(values: Sequence[float]) -> str:
+    if not values:
+        return "-"
+    mean = sum(values) / len(values)
+    std = (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
+    return f"{mean:.4g} ± {std:.2g}"
+
+
+def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None) -> str:
+    """
+    Table 1 as Markdown: mean ± std over seeds beside the paper's value, the peers and the
+    controls on the same rows, and for the rooms the exact limits of the environments.
+    """
+    from sb3_bonn_envs import full_knowledge_return, room_tour_return
+
+    lines = [
+        "# Table 1, reproduced",
+        "",
+        f"{EVAL_EPISODES} stochastic evaluation episodes per run (the authors' protocol), the deterministic "
+        "policy beside; mean ± std over seeds. Reward is the task reward, without the acquisition cost; "
+        "obs is acquisitions / steps.",
+        "",
+        "| env | ε | algo | λ | seeds | reward | obs | det. reward | det. obs | paper | steps | wall s/run |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    order = {"rpg": 0, "recurrent_ppo": 1, "bonn": 2, "bonn-coin": 3, "bonn-periodic": 4}
+
+    def position(item: tuple[tuple[str, ...], list[dict[str, str]]]) -> tuple[Any, ...]:
+        env, eps, algo, cost = item[0]
+        return env, float(eps), float(cost or 0), order.get(algo, len(order))
+
+    grouped = sorted(group(results, "env", "epsilon", "algo", "lambda").items(), key=position)
+    for (env, eps, algo, cost), rs in grouped:
+        values = {k: [float(r[k]) for r in rs] for k in ("reward_mean", "obs_fraction", "det_reward_mean",
+                                                           "det_obs_fraction", "timesteps", "wall_s")}  # fmt: skip
+        paper = PAPER_TABLE1.get((env, float(eps), algo, float(cost) if cost else None))
+        lines.append(
+            f"| {env} | {eps} | {algo} | {cost or '-'} | {len(rs)} | {_mean_std(values['reward_mean'])} | "
+            f"{_mean_std(values['obs_fraction'])} | {_mean_std(values['det_reward_mean'])} | "
+            f"{_mean_std(values['det_obs_fraction'])} | {f'{paper[0]} at {paper[1]:.0%}' if paper else '-'} | "
+            f"{sum(values['timesteps']) / len(rs):.0f} | {sum(values['wall_s']) / len(rs):.0f} |"
+        )
+    rooms = sorted({(r["env"], float(r["epsilon"])) for r in results if r["env"].startswith("Rooms")})
+    if rooms:
+        lines += ["", "Exact limits of the rooms (`sb3_bonn_envs.limits`):", ""]
+        for env, eps in rooms:
+            k = 3 if "3x3" in env else 2
+            tour = f"; seeing only the current room: {room_tour_return(k):.2f}" if eps == 0 else ""
+            lines.append(f"- {env}, ε = {eps}: knowing the map and the goal: {full_knowledge_return(k, eps):.2f}{tour}")
+    if wall_s is not None:
+        lines += ["", f"Wall time of this sweep: {wall_s:.0f} s on {machine_description()}."]
+    return "\n".join(lines) + "\n"
+
+
+RESULTS_DIR = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+QUICK_TIMESTEPS = 50_000
+
+
+def run_table1(
+    seeds: int = 5,
+    rows: Sequence[str] | None = None,
+    workers: int | None = None,
+    quick: bool = False,
+    timesteps: int | None = None,
+    out: str | Path = RESULTS_DIR,
+    tensorboard_log: str | None = None,
+    log: Any = print,
+) -> Path:
+    """
+    ``sb3-bonn benchmark table1``: train and evaluate the rows of Table 1 with their peers, then
+    the coin and fixed-period controls at the rate each BONN run was measured at.
+
+    :param seeds: seeds per run.
+    :param rows: ``ENV`` or ``ENV:EPSILON`` names (default: every row).
+    :param workers: parallel processes (default: the number of cores).
+    :param quick: one seed on a short budget, to check the machinery (written apart).
+    :param timesteps: override every run's budget.
+    :param out: the results folder.
+    :param tensorboard_log: one TensorBoard folder for every run.
+    :param log: where progress lines go.
+    :return: the Markdown table written.
+    """
+    if seeds < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds}")
+    selected = table1_rows(rows)
+    if quick:
+        seeds, timesteps = 1, timesteps or QUICK_TIMESTEPS
+    out = Path(out)
+    name = "table1_quick" if quick else "table1"
+    start = time.perf_counter()
+    learned = run_sweep(table1_specs(selected, seeds, timesteps), out / f"{name}.csv", workers, tensorboard_log, log=log)
+    controls = run_sweep(control_specs(r for r in learned if r["algo"] == "bonn"), out / f"{name}.csv", workers,
+                         tensorboard_log, log=log)  # fmt: skip
+    report = out / f"{name}.md"
+    report.write_text(table1_report(learned + controls, time.perf_counter() - start))
+    log(f"wrote {out / f'{name}.csv'} and {report}")
+    return report
+
+
+# --------------------------------------------------------------------------- Pareto front
+def pareto_front(points: Iterable[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The points ``(obs_fraction, reward)`` that no other point beats on both (less obs, more reward)."""
+    front: list[tuple[float, float]] = []
+    for obs, reward in sorted(points, key=lambda p: (p[0], -p[1])):
+        if not front or reward > front[-1][1]:
+            front.append((obs, reward))
+    return front
+
+
+def run_pareto(
+    env: str = "Rooms2x2-v0",
+    epsilon: float = 0.25,
+    lambdas: Sequence[float] = (0.1, 0.3, 0.5, 1.0, 2.0, 4.0),
+    seeds: int = 3,
+    workers: int | None = None,
+    timesteps: int | None = None,
+    low_level: Sequence[str] = ("position",),
+    out: str | Path = RESULTS_DIR,
+    tensorboard_log: str | None = None,
+    log: Any = print,
+) -> Path:
+    """
+    ``sb3-bonn benchmark pareto``: the paper's Figure "compa". BONN over a sweep of lambda in
+    the blind setting and with ``low_level``, R-PG beside; each (setting, lambda) is one point,
+    the mean over seeds; the front of each setting is written as CSV and drawn as a PNG.
+
+    :return: the PNG written.
+    """
+    if not lambdas or min(lambdas) < 0:
+        raise ValueError(f"lambdas must be a non-empty list of costs >= 0, got {list(lambdas)}")
+    settings = {"blind": None, "x=" + "+".join(low_level): tuple(low_level)}
+    specs = [RunSpec(env, "rpg", s, epsilon=epsilon, timesteps=timesteps) for s in range(seeds)]
+    specs += [RunSpec(env, "bonn", s, cost, epsilon, split, timesteps)
+              for split in settings.values() for cost in lambdas for s in range(seeds)]  # fmt: skip
+    out = Path(out)
+    stem = f"pareto_{env}_eps{epsilon}"
+    rows = run_sweep(specs, out / f"{stem}_runs.csv", workers, tensorboard_log, log=log)
+    points: dict[str, list[tuple[float, float, float]]] = {}
+    for (algo, split, cost), rs in group(rows, "algo", "low_level", "lambda").items():
+        if algo != "bonn":
+            continue
+        setting = "blind" if not split else "x=" + split.replace(" ", "+")
+        obs = sum(float(r["obs_fraction"]) for r in rs) / len(rs)
+        reward = sum(float(r["reward_mean"]) for r in rs) / len(rs)
+        points.setdefault(setting, []).append((float(cost), obs, reward))
+    rpg = [float(r["reward_mean"]) for r in rows if r["algo"] == "rpg"]
+    with (out / f"{stem}_front.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["setting", "lambda", "obs_fraction", "reward_mean", "on_front"])
+        for setting, pts in points.items():
+            front = set(pareto_front((o, r) for _, o, r in pts))
+            for cost, o, r in sorted(pts):
+                writer.writerow([setting, cost, o, r, (o, r) in front])
+        if rpg:
+            writer.writerow(["rpg", "", 1.0, sum(rpg) / len(rpg), ""])
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for setting, pts in points.items():
+        ax.scatter([o for _, o, _ in pts], [r for _, _, r in pts], alpha=0.4)
+        front = pareto_front((o, r) for _, o, r in pts)
+        ax.plot([o for o, _ in front], [r for _, r in front], marker="o", label=f"BONN, {setting}")
+    if rpg:
+        ax.axhline(sum(rpg) / len(rpg), color="grey", linestyle="--", label="R-PG (obs = 1)")
+    ax.set_xlabel("obs fraction (acquisitions / steps)")
+    ax.set_ylabel("reward")
+    ax.set_title(f"{env}, ε = {epsilon}: reward against cost")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    png = out / f"{stem}.png"
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    log(f"wrote {out / f'{stem}_runs.csv'}, {out / f'{stem}_front.csv'} and {png}")
+    return png

@@ -221,6 +221,24 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--deterministic", action="store_true")
     ev.add_argument("--seed", type=int)
     ev.add_argument("--json", action="store_true", help="print the result as one JSON line")
+
+    bench = sub.add_parser("benchmark", help="reproduce the paper's experiments").add_subparsers(dest="which", required=True)
+    for name, text in (("table1", "Table 1 with its peers and controls"), ("pareto", 'the Pareto front of Figure "compa"')):
+        b = bench.add_parser(name, help=text)
+        b.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
+        b.add_argument("--timesteps", type=int, help="override every run's budget")
+        b.add_argument("--tensorboard-log", help="one TensorBoard folder for every run")
+        b.add_argument("--out", default=None, help="results folder (default: benchmarks/results)")
+    t1 = bench.choices["table1"]
+    t1.add_argument("--seeds", type=int, default=5)
+    t1.add_argument("--rows", nargs="+", metavar="ENV[:EPSILON]", help="rows to run (default: all)")
+    t1.add_argument("--quick", action="store_true", help="one seed on a short budget, to check the machinery")
+    pa = bench.choices["pareto"]
+    pa.add_argument("--env", default="Rooms2x2-v0")
+    pa.add_argument("--epsilon", type=float, default=0.25)
+    pa.add_argument("--lambdas", type=float, nargs="+", default=[0.1, 0.3, 0.5, 1.0, 2.0, 4.0])
+    pa.add_argument("--seeds", type=int, default=3)
+    pa.add_argument("--low-level", nargs="+", default=["position"], help="the x of the non-blind setting")
     return parser
 
 
@@ -232,6 +250,21 @@ def _check_low_level(model: BaseAlgorithm, low_level: list[int] | list[str] | No
         raise ValueError("--low-level is for BONN models: the other algorithms observe everything")
     if low_level != model.low_level:
         raise ValueError(f"the model was trained with low_level={model.low_level}, not {low_level}")
+
+
+def _benchmark(args: argparse.Namespace) -> None:
+    from sb3_bonn.benchmark import RESULTS_DIR, run_pareto, run_table1
+
+    common = dict(workers=args.workers, timesteps=args.timesteps, out=args.out or RESULTS_DIR,
+                  tensorboard_log=args.tensorboard_log)  # fmt: skip
+    if args.which == "table1":
+        report = run_table1(seeds=args.seeds, rows=args.rows, quick=args.quick, **common)
+        print(report.read_text())
+    else:
+        check_epsilon(args.epsilon)
+        gym.spec(args.env)
+        run_pareto(env=args.env, epsilon=args.epsilon, lambdas=args.lambdas, seeds=args.seeds,
+                   low_level=args.low_level, **common)  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -267,6 +300,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             env = make_env_source(args.env, args.epsilon)
             result = evaluate(model, env, n_eval_episodes=args.episodes, deterministic=args.deterministic, seed=args.seed)
             print(json.dumps(result) if args.json else format_result(result))
+        elif args.command == "benchmark":
+            _benchmark(args)
     except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError, gym.error.Error) as error:
         print(f"sb3-bonn: error: {error}", file=sys.stderr)
         raise SystemExit(2) from error

@@ -1,0 +1,73 @@
+from pathlib import Path
+
+import pytest
+
+from sb3_bonn.benchmark import (
+    FIELDS,
+    RunSpec,
+    control_specs,
+    pareto_front,
+    read_results,
+    run_sweep,
+    table1_rows,
+    table1_specs,
+)
+from sb3_bonn.cli import main
+
+
+def test_table1_quick_runs_every_kind_of_row_and_resumes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["benchmark", "table1", "--quick", "--timesteps", "300", "--rows", "CartPole-v0:0.25", "--workers", "2",
+            "--out", str(tmp_path)]  # fmt: skip
+    main(argv)
+    out = capsys.readouterr().out
+    rows = read_results(tmp_path / "table1_quick.csv")
+    labels = sorted((r["algo"], r["lambda"]) for r in rows)
+    assert labels == sorted([("rpg", ""), ("recurrent_ppo", ""), ("bonn", "0.5"), ("bonn", "1.0"),
+                             ("bonn-coin", "0.5"), ("bonn-coin", "1.0"), ("bonn-periodic", "0.5"),
+                             ("bonn-periodic", "1.0")])  # fmt: skip
+    assert all(r["epsilon"] == "0.25" for r in rows)
+    assert "181.6 at 26%" in out  # the paper's value beside the measured one
+    # The controls acquire at the rate BONN was measured at.
+    bonn = {r["lambda"]: float(r["obs_fraction"]) for r in rows if r["algo"] == "bonn"}
+    for spec in control_specs(r for r in rows if r["algo"] == "bonn"):
+        assert spec.gate_rate == pytest.approx(bonn[str(spec.acquisition_cost)], abs=1e-4)
+    # Started again, the sweep finds every run done: the learned runs, then the controls.
+    main(argv)
+    again = capsys.readouterr().out
+    assert again.count("4 of 4 runs already") == 2
+    assert "[1/4]" not in again
+
+
+def test_a_half_written_line_is_not_a_result(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    spec = RunSpec("CartPole-v1", "rpg", 0, timesteps=200)
+    rows = run_sweep([spec], path, workers=1, log=lambda _: None)
+    assert len(rows) == 1
+    with path.open("a") as f:
+        f.write('"{""algo"": ""rpg"", ""env"": ""CartPole-v1"", ""seed"": 1')  # a stop in the middle of a line
+    assert len(read_results(path)) == 1
+    other = RunSpec("CartPole-v1", "rpg", 1, timesteps=200)
+    logs: list[str] = []
+    rows = run_sweep([spec, other], path, workers=1, log=logs.append)
+    assert "1 of 2 runs already" in logs[0]
+    assert len(rows) == 2
+    assert len(read_results(path)) == 2
+    header = path.read_text().splitlines()[0]
+    assert header.split(",") == FIELDS
+
+
+def test_table1_rows_and_specs() -> None:
+    assert len(table1_rows()) == 6
+    assert table1_rows(["Rooms3x3-v0"]) == [("Rooms3x3-v0", 0.0), ("Rooms3x3-v0", 0.25)]
+    with pytest.raises(ValueError, match="not a row of Table 1"):
+        table1_rows(["Pong-v5"])
+    specs = table1_specs([("LunarLander-v3", 0.0)], seeds=2)
+    assert sorted({(s.algo, s.acquisition_cost) for s in specs}, key=str) == sorted(
+        {("rpg", None), ("bonn", 0.5), ("bonn", 5.0), ("recurrent_ppo", None)}, key=str
+    )
+    assert len(specs) == 8
+
+
+def test_pareto_front() -> None:
+    points = [(0.5, -20.0), (0.2, -25.0), (0.3, -19.0), (0.9, -18.0), (0.4, -30.0)]
+    assert pareto_front(points) == [(0.2, -25.0), (0.3, -19.0), (0.9, -18.0)]
