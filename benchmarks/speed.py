@@ -28,18 +28,20 @@ from sb3_bonn.benchmark import machine_description
 ENV_ID = "CartPole-v0"
 
 
-def builders(n_envs: int, recurrent_ppo: bool) -> dict[str, Callable[[], Any]]:
-    """The contenders, each built fresh with ``n_envs`` environments."""
-    contenders: dict[str, Callable[[], Any]] = {
-        "A2C MlpPolicy": lambda: A2C("MlpPolicy", make_vec_env(ENV_ID, n_envs=n_envs, seed=0), seed=0),
-        "BONN": lambda: BONN("BonnPolicy", ENV_ID, acquisition_cost=0.5, n_envs=n_envs, seed=0),
-        "R-PG": lambda: RPG("GruPolicy", ENV_ID, n_envs=n_envs, seed=0),
+def builders(n_envs: int, recurrent_ppo: bool) -> dict[str, tuple[Callable[[], Any], float]]:
+    """The contenders, each built fresh with ``n_envs`` environments, with the share of the step budget they get."""
+    contenders: dict[str, tuple[Callable[[], Any], float]] = {
+        "A2C MlpPolicy": (lambda: A2C("MlpPolicy", make_vec_env(ENV_ID, n_envs=n_envs, seed=0), seed=0), 1.0),
+        "BONN": (lambda: BONN("BonnPolicy", ENV_ID, acquisition_cost=0.5, n_envs=n_envs, seed=0), 1.0),
+        "R-PG": (lambda: RPG("GruPolicy", ENV_ID, n_envs=n_envs, seed=0), 1.0),
     }
     if recurrent_ppo:
         from sb3_contrib import RecurrentPPO
 
-        contenders["RecurrentPPO (defaults)"] = lambda: RecurrentPPO(
-            "MlpLstmPolicy", make_vec_env(ENV_ID, n_envs=n_envs, seed=0), seed=0
+        # Two orders of magnitude slower: a tenth of the budget still runs for a minute.
+        contenders["RecurrentPPO (defaults)"] = (
+            lambda: RecurrentPPO("MlpLstmPolicy", make_vec_env(ENV_ID, n_envs=n_envs, seed=0), seed=0),
+            0.1,
         )
     return contenders
 
@@ -47,7 +49,7 @@ def builders(n_envs: int, recurrent_ppo: bool) -> dict[str, Callable[[], Any]]:
 def steps_per_second(build: Callable[[], Any], timesteps: int) -> float:
     """Environment steps per second of ``learn``, after a short warm-up run."""
     model = build()
-    model.learn(min(2_000, timesteps))
+    model.learn(min(2_000, timesteps // 4))
     start_steps, start = model.num_timesteps, time.perf_counter()
     model.learn(timesteps, reset_num_timesteps=False)
     return (model.num_timesteps - start_steps) / (time.perf_counter() - start)
@@ -68,7 +70,7 @@ def main() -> None:
     rounds: list[dict[str, float]] = []
     wall = time.perf_counter()
     for r in range(args.rounds):
-        measured = {name: steps_per_second(build, args.timesteps) for name, build in contenders.items()}
+        measured = {name: steps_per_second(build, int(args.timesteps * share)) for name, (build, share) in contenders.items()}
         rounds.append(measured)
         print(f"round {r + 1}: " + ", ".join(f"{k} {v:,.0f} steps/s" for k, v in measured.items()), flush=True)
     wall = time.perf_counter() - wall
