@@ -103,13 +103,18 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
     params = dict(entries.get(env_id) or {})
     if "policy_kwargs" in params:
         params["policy_kwargs"] = _policy_kwargs(params["policy_kwargs"])
-    rate = params.get("learning_rate")
-    if isinstance(rate, str):
-        # rl-zoo3's notation for a rate that decays linearly to zero over the training.
-        if not rate.startswith("lin_"):
-            raise ValueError(f"learning_rate must be a number or 'lin_<number>', got {rate!r}")
-        params["learning_rate"] = LinearSchedule(float(rate[4:]), 0.0, 1.0)
+    if "learning_rate" in params:
+        params["learning_rate"] = parse_learning_rate(params["learning_rate"])
     return params
+
+
+def parse_learning_rate(rate: float | str) -> float | LinearSchedule:
+    """A number, or rl-zoo3's ``lin_<number>``: a rate that decays linearly to zero over the training."""
+    if not isinstance(rate, str):
+        return rate
+    if not rate.startswith("lin_"):
+        raise ValueError(f"learning_rate must be a number or 'lin_<number>', got {rate!r}")
+    return LinearSchedule(float(rate[4:]), 0.0, 1.0)
 
 
 def train(
@@ -125,6 +130,7 @@ def train(
     hyperparams: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
     progress_bar: bool = False,
+    callback: Any = None,
 ) -> BaseAlgorithm:
     """
     Build a model from the YAML hyperparameters and the given overrides, and train it.
@@ -142,6 +148,7 @@ def train(
     :param overrides: further constructor keywords, applied last (``policy_kwargs`` are merged
         into the file's).
     :param progress_bar: show a progress bar.
+    :param callback: SB3 callback(s) for ``learn``.
     :return: the trained model.
     """
     if algo not in ALGOS:
@@ -168,7 +175,7 @@ def train(
         model: BaseAlgorithm = cls(policy, source, **params)
     else:
         model = cls(policy, make_vec_env(source, n_envs=params.pop("n_envs", 1), seed=seed), **params)
-    return model.learn(n_timesteps, progress_bar=progress_bar)
+    return model.learn(n_timesteps, callback=callback, progress_bar=progress_bar)
 
 
 def load_model(path: str | Path) -> BaseAlgorithm:

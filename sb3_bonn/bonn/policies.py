@@ -11,7 +11,9 @@ from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
 from sb3_bonn.common.distributions import (
+    bernoulli_log_prob,
     bernoulli_log_prob_entropy,
+    categorical_log_prob,
     categorical_log_prob_entropy,
     sample_bernoulli,
     sample_categorical,
@@ -229,21 +231,21 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         y_repr = self.y_net(obs["y"].float())
         acq_logit = self._acquisition_logit(self._decision_inputs(h_prev, x_repr), counters[:, 1].long())
         sigma = sample_bernoulli(acq_logit, deterministic)
-        log_p, _ = bernoulli_log_prob_entropy(acq_logit, sigma)
+        log_p = bernoulli_log_prob(acq_logit, sigma)
         current = counters[:, 0].long()
         if self.n_options is None:
             option = self._option(x_repr, y_repr, o_last)
         else:
             scores = self._option_scores(x_repr, y_repr)
             index = sample_categorical(scores, deterministic)
-            log_p_index, _ = categorical_log_prob_entropy(scores, index)
+            log_p_index = categorical_log_prob(scores, index)
             log_p = log_p + sigma * log_p_index
             option = self.option_embeddings[index]
             current = th.where(sigma.bool(), index + 1, current)
         h, o_last = self._transition(x_repr, option, h_prev, o_last, sigma)
         logits = self.action_net(h)
         action = sample_categorical(logits, deterministic)
-        log_p_action, _ = categorical_log_prob_entropy(logits, action)
+        log_p_action = categorical_log_prob(logits, action)
         columns = [sigma, action] if self.n_options is None else [sigma, action, current - 1]
         counters = th.stack([current.float(), counters[:, 1] + 1], dim=-1)
         return th.stack(columns, dim=-1), log_p + log_p_action, (h, o_last, counters)

@@ -17,12 +17,16 @@ def sample_categorical(logits: th.Tensor, deterministic: bool) -> th.Tensor:
     return th.multinomial(th.softmax(logits, dim=-1), 1).squeeze(-1)
 
 
+def categorical_log_prob(logits: th.Tensor, choice: th.Tensor) -> th.Tensor:
+    """Log-probability of ``choice`` under ``softmax(logits)``, over the last axis."""
+    return F.log_softmax(logits, dim=-1).gather(-1, choice.unsqueeze(-1)).squeeze(-1)
+
+
 def categorical_log_prob_entropy(logits: th.Tensor, choice: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
     """Log-probability of ``choice`` under ``softmax(logits)`` and the entropy, over the last axis."""
     log_p = F.log_softmax(logits, dim=-1)
-    chosen = log_p.gather(-1, choice.unsqueeze(-1)).squeeze(-1)
     entropy = -(log_p.exp() * log_p).sum(dim=-1)
-    return chosen, entropy
+    return log_p.gather(-1, choice.unsqueeze(-1)).squeeze(-1), entropy
 
 
 def sample_bernoulli(logit: th.Tensor, deterministic: bool) -> th.Tensor:
@@ -32,8 +36,12 @@ def sample_bernoulli(logit: th.Tensor, deterministic: bool) -> th.Tensor:
     return (th.rand_like(logit) < th.sigmoid(logit)).long()
 
 
+def bernoulli_log_prob(logit: th.Tensor, choice: th.Tensor) -> th.Tensor:
+    """Log-probability of ``choice`` in {0, 1} under ``Bernoulli(sigmoid(logit))``."""
+    return F.logsigmoid(th.where(choice.bool(), logit, -logit))
+
+
 def bernoulli_log_prob_entropy(logit: th.Tensor, choice: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
     """Log-probability of ``choice`` in {0, 1} under ``Bernoulli(sigmoid(logit))`` and the entropy."""
-    signed = th.where(choice.bool(), logit, -logit)
     entropy = F.softplus(logit) - th.sigmoid(logit) * logit
-    return F.logsigmoid(signed), entropy
+    return bernoulli_log_prob(logit, choice), entropy

@@ -10,7 +10,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
-from sb3_bonn.common.distributions import categorical_log_prob_entropy, sample_categorical
+from sb3_bonn.common.distributions import categorical_log_prob, categorical_log_prob_entropy, sample_categorical
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, RecurrentState, TensorObs
 
 
@@ -96,8 +96,7 @@ class GruPolicy(EpisodicRecurrentPolicy):
         h = h.squeeze(0)
         logits = self.action_net(h)
         action = sample_categorical(logits, deterministic)
-        log_prob, _ = categorical_log_prob_entropy(logits, action)
-        return action.unsqueeze(-1), log_prob, (h,)
+        return action.unsqueeze(-1), categorical_log_prob(logits, action), (h,)
 
     def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
         # Every step observes, so the whole batch goes through one GRU call; padding comes after

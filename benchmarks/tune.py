@@ -1,0 +1,87 @@
+"""One exploratory training run with hyperparameters changed from the files, for tuning.
+
+Prints the training statistics every ``--every`` steps and a final evaluation on 100
+stochastic episodes (evaluation seed 123), the way the tuning runs of benchmarks/README.md
+were measured.
+
+    python benchmarks/tune.py --algo bonn --env CartPole-v0 --seed 0 --timesteps 3000000 \\
+        --set learning_rate=lin_0.03 gamma=0.98 "policy_kwargs=dict(option_model='gru')"
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_bonn.cli import _policy_kwargs, make_env_source, parse_learning_rate, train
+from sb3_bonn.common.evaluation import evaluate
+
+
+class Progress(BaseCallback):
+    """Print the last episodes' task reward and acquisition rate every ``every`` steps."""
+
+    def __init__(self, every: int) -> None:
+        super().__init__()
+        self.every, self.next, self.start = every, every, time.perf_counter()
+
+    def _on_step(self) -> bool:
+        model: Any = self.model
+        if model.num_timesteps >= self.next and model.ep_info_buffer:
+            self.next += self.every
+            reward = np.mean([e["r"] for e in model.ep_info_buffer])
+            line = f"{model.num_timesteps} steps, {time.perf_counter() - self.start:.0f} s: reward {reward:.2f}"
+            acquisitions = getattr(model, "ep_acquisition_buffer", None)
+            if acquisitions:
+                line += f", obs {sum(a for a, _ in acquisitions) / sum(n for _, n in acquisitions):.3f}"
+            print(line, flush=True)
+        return True
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: a Python literal, a ``dict(...)``, or the text itself (``lin_0.03``)."""
+    if text.startswith("dict("):
+        return _policy_kwargs(text)
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", choices=["bonn", "rpg"], required=True)
+    parser.add_argument("--env", required=True)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--timesteps", type=float, required=True)
+    parser.add_argument("--epsilon", type=float, default=0.0)
+    parser.add_argument("--acquisition-cost", type=float)
+    parser.add_argument("--low-level", nargs="+")
+    parser.add_argument("--every", type=int, default=100_000)
+    parser.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE", help="constructor keywords to change")
+    args = parser.parse_args()
+    th.set_num_threads(1)
+    warnings.filterwarnings("ignore")
+
+    overrides = {name: parse_value(value) for name, value in (item.split("=", 1) for item in args.set)}
+    if "learning_rate" in overrides:
+        overrides["learning_rate"] = parse_learning_rate(overrides["learning_rate"])
+    print(f"{args.algo} on {args.env}, seed {args.seed}, changed: {json.dumps(args.set)}", flush=True)
+    start = time.perf_counter()
+    model = train(
+        args.algo, args.env, timesteps=int(args.timesteps), seed=args.seed, acquisition_cost=args.acquisition_cost,
+        low_level=args.low_level, epsilon=args.epsilon, overrides=overrides, callback=Progress(args.every),
+    )  # fmt: skip
+    result = evaluate(model, make_env_source(args.env, args.epsilon), n_eval_episodes=100, seed=123)
+    print(f"EVAL after {time.perf_counter() - start:.0f} s: {json.dumps(result)}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
