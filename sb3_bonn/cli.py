@@ -246,6 +246,15 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("--lambdas", type=float, nargs="+", default=[0.1, 0.3, 0.5, 1.0, 2.0, 4.0])
     pa.add_argument("--seeds", type=int, default=3)
     pa.add_argument("--low-level", nargs="+", default=["position"], help="the x of the non-blind setting")
+
+    an = sub.add_parser("analyze", help="trajectories, t-SNE of options, the maze: figures and numbers")
+    an.add_argument("kind", choices=["trajectories", "tsne", "maze"])
+    an.add_argument("path", help="a BONN model saved by `sb3-bonn train --save`")
+    an.add_argument("--env", default=None, help="environment id (default: Rooms3x3-v0, or OracleMaze-v0 for maze)")
+    an.add_argument("--epsilon", type=float, default=0.0)
+    an.add_argument("--episodes", type=int, default=None, help="episodes to record (default: 4, 200 for tsne)")
+    an.add_argument("--seed", type=int, default=0)
+    an.add_argument("--out", default="analysis", help="folder of the PNG and JSON written")
     return parser
 
 
@@ -309,6 +318,14 @@ def main(argv: Sequence[str] | None = None) -> None:
             print(json.dumps(result) if args.json else format_result(result))
         elif args.command == "benchmark":
             _benchmark(args)
+        elif args.command == "analyze":
+            from sb3_bonn.analysis import analyze
+
+            env = args.env or ("OracleMaze-v0" if args.kind == "maze" else "Rooms3x3-v0")
+            episodes = args.episodes or (200 if args.kind == "tsne" else 4)
+            numbers = analyze(args.kind, args.path, env, episodes=episodes, epsilon=args.epsilon, out=args.out,
+                              seed=args.seed)  # fmt: skip
+            print(json.dumps(numbers, indent=2, default=float))
     except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError, gym.error.Error) as error:
         print(f"sb3-bonn: error: {error}", file=sys.stderr)
         raise SystemExit(2) from error

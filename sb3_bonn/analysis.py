@@ -1,0 +1,295 @@
+"""What the options learned look like (Section 5.4 of the paper): trajectories with their
+acquisition points, t-SNE of the option vectors, and the numbers the paper only shows as pictures.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from sb3_bonn.bonn import BONN
+from sb3_bonn.common.episodic import EnvSource
+
+
+@dataclass
+class Step:
+    """One step of a recorded episode, with what the figures and statistics need."""
+
+    cell: tuple[int, int]
+    room: tuple[int, int] | None
+    goal: tuple[int, int]
+    acquired: bool
+    option_index: int  # D-BONN's current option (-1: none yet, or continuous options)
+    option: np.ndarray | None  # the option vector computed at this step, where acquired
+    junction: bool = False
+
+
+@dataclass
+class Episode:
+    """A recorded episode: its start cell, its steps, and how it ended."""
+
+    start: tuple[int, int]
+    steps: list[Step] = field(default_factory=list)
+    reward: float = 0.0
+    success: bool = False
+    planner_calls: int = 0
+
+
+def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0, deterministic: bool = False) -> list[Episode]:
+    """
+    Run ``n_episodes`` episodes of a BONN model one at a time and record every step: the cell,
+    room and goal the environment reports in ``info``, whether ``y`` was acquired, the option
+    index (D-BONN) and the option vector computed at each acquisition.
+
+    :param model: a trained BONN (or D-BONN).
+    :param env: the environment, wrapped as the model was trained.
+    :param n_episodes: episodes to record.
+    :param seed: seed of the environment and of torch's generator.
+    :param deterministic: use the most likely choices.
+    """
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    th.manual_seed(seed)
+    vec_env = model.prepare_env(env, n_envs=1, seed=seed)
+    episodes: list[Episode] = []
+    obs = vec_env.reset()
+    info = vec_env.reset_infos[0]
+    if "cell" not in info:
+        raise ValueError("the environment reports no info['cell']: trajectories need the rooms or the maze")
+    state, start = None, np.ones(1, dtype=bool)
+    episode = Episode(start=tuple(info["cell"]))
+    while len(episodes) < n_episodes:
+        action, state = model.predict(obs, state=state, episode_start=start, deterministic=deterministic)
+        obs, _, dones, infos = vec_env.step(action)
+        info = infos[0]
+        acquired = bool(action[0][0])
+        assert state is not None
+        episode.steps.append(
+            Step(
+                cell=tuple(info["cell"]),  # the step's own info, even when the episode ends
+                room=tuple(info["room"]) if "room" in info else None,
+                goal=tuple(info["goal"]),
+                acquired=acquired,
+                option_index=int(state[2][0, 0]) - 1,
+                option=state[1][0].copy() if acquired else None,
+                junction=bool(info.get("junction", False)),
+            )
+        )
+        episode.reward += float(info.get("task_reward", 0.0))
+        start = dones
+        if dones[0]:
+            # The rooms and the maze terminate only at the goal.
+            episode.success = not info.get("TimeLimit.truncated", False)
+            episode.planner_calls = int(info.get("planner_calls", 0))
+            episodes.append(episode)
+            episode = Episode(start=tuple(vec_env.reset_infos[0].get("cell", (0, 0))))
+    return episodes
+
+
+def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
+    """
+    The numbers behind the figures: mean option length (steps from one acquisition to the
+    next, or to the episode's end), acquisitions per room entered (the start room counts as
+    entered at the first step), and for the maze the share of acquisitions made at junctions
+    (cells with 3 or more open neighbours), the success rate and the planner calls per episode.
+    """
+    lengths, acquisitions, entries = [], 0, 0
+    at_junction, junction_steps, n_steps = 0, 0, 0
+    for episode in episodes:
+        since, previous_room = None, None
+        for step in episode.steps:
+            n_steps += 1
+            if step.room is not None and step.room != previous_room:
+                entries += 1
+            previous_room = step.room
+            if step.acquired:
+                acquisitions += 1
+                at_junction += step.junction
+                if since is not None:
+                    lengths.append(since)
+                since = 0
+            if since is not None:
+                since += 1
+            junction_steps += step.junction
+        if since is not None:
+            lengths.append(since)
+    stats: dict[str, float] = {
+        "episodes": float(len(episodes)),
+        "steps": float(n_steps),
+        "acquisitions": float(acquisitions),
+        "obs_fraction": acquisitions / max(n_steps, 1),
+        "mean_option_length": float(np.mean(lengths)) if lengths else float("nan"),
+        "reward_mean": float(np.mean([e.reward for e in episodes])),
+        "success_rate": float(np.mean([e.success for e in episodes])),
+    }
+    if entries:
+        stats["acquisitions_per_room_entered"] = acquisitions / entries
+    if any(e.planner_calls for e in episodes):  # the maze
+        stats["share_of_acquisitions_at_junctions"] = at_junction / acquisitions if acquisitions else float("nan")
+        stats["share_of_steps_at_junctions"] = junction_steps / n_steps
+        stats["planner_calls_per_episode"] = float(np.mean([e.planner_calls for e in episodes]))
+    return stats
+
+
+def goal_direction(step: Step, room_size: int = 5) -> str:
+    """Where the goal lies from the agent's room: ``here``, or a compass direction (``N``, ``SE``, ...)."""
+    assert step.room is not None
+    gi, gj = step.goal[0] // room_size, step.goal[1] // room_size
+    di, dj = np.sign(gi - step.room[0]), np.sign(gj - step.room[1])
+    return {(-1, 0): "N", (1, 0): "S", (0, -1): "W", (0, 1): "E", (-1, -1): "NW", (-1, 1): "NE",
+            (1, -1): "SW", (1, 1): "SE"}.get((int(di), int(dj)), "here")  # fmt: skip
+
+
+def _figure() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_trajectories(
+    episodes: Sequence[Episode],
+    walls: np.ndarray,
+    path: Path,
+    title: str,
+    to_map: Callable[[tuple[int, int]], tuple[int, int]] = lambda cell: cell,
+) -> dict[str, Any]:
+    """
+    Draw episodes over a wall map (``True`` = wall), each acquisition marked by a dot where it
+    was made; D-BONN segments are coloured by option index. Returns the data drawn.
+
+    :param episodes: recorded episodes.
+    :param walls: the map.
+    :param path: the PNG to write.
+    :param title: the figure's title.
+    :param to_map: where an environment cell is on the map.
+    """
+    plt = _figure()
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.imshow(walls, cmap="Greys", vmin=0, vmax=1.5)
+    marked = 0
+    cmap = plt.get_cmap("tab10")
+    for n, episode in enumerate(episodes):
+        cells = [episode.start] + [s.cell for s in episode.steps]
+        points = np.array([to_map(c) for c in cells], dtype=float)
+        jitter = (n - len(episodes) / 2) * 0.06
+        discrete = any(s.option_index >= 0 for s in episode.steps)
+        for t, step in enumerate(episode.steps):
+            colour = cmap(step.option_index % 10) if discrete else cmap(n % 10)
+            ax.plot(points[t : t + 2, 1] + jitter, points[t : t + 2, 0] + jitter, color=colour, lw=1.5)
+            if step.acquired:
+                # The acquisition at step t is made where the agent stood before moving.
+                ax.scatter(points[t, 1] + jitter, points[t, 0] + jitter, color=colour, s=25, zorder=3, edgecolor="k")
+                marked += 1
+        goal = to_map(episode.steps[0].goal)
+        ax.scatter(goal[1], goal[0], marker="*", s=120, color=cmap(n % 10), edgecolor="k", zorder=4)
+    ax.set_title(title, fontsize=9)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return {"episodes": len(episodes), "marked_points": marked}
+
+
+def rooms_map_cell(cell: tuple[int, int]) -> tuple[int, int]:
+    """Where a rooms cell is on the map of :func:`rooms_walls`, which draws the walls between rooms."""
+    return cell[0] + cell[0] // 5 + 1, cell[1] + cell[1] // 5 + 1
+
+
+def rooms_walls(k: int) -> np.ndarray:
+    """The rooms' wall map (``True`` = wall), drawn from the environment's text map."""
+    from sb3_bonn_envs.rooms import RoomsEnv, render_text
+
+    env = RoomsEnv(k=k)
+    env.reset(seed=0)
+    text = render_text(env).replace("A", ".").replace("G", ".")
+    return np.array([[ch == "#" for ch in row] for row in text.splitlines()])
+
+
+def plot_tsne(episodes: Sequence[Episode], path: Path, seed: int = 0) -> dict[str, Any]:
+    """
+    The option vectors computed at acquisitions, embedded in 2-D by scikit-learn's t-SNE,
+    coloured by where the goal lies from the agent's room (Figure tsne). Returns the data drawn.
+    """
+    from sklearn.manifold import TSNE
+
+    vectors, labels = [], []
+    for episode in episodes:
+        for step in episode.steps:
+            if step.acquired and step.option is not None:
+                vectors.append(step.option)
+                labels.append(goal_direction(step))
+    if len(vectors) < 5:
+        raise ValueError(f"only {len(vectors)} acquisitions were recorded: record more episodes for a t-SNE")
+    embedded = TSNE(n_components=2, perplexity=min(30, len(vectors) - 1), random_state=seed).fit_transform(np.array(vectors))
+    plt = _figure()
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for label in sorted(set(labels)):
+        chosen = [i for i, lab in enumerate(labels) if lab == label]
+        ax.scatter(embedded[chosen, 0], embedded[chosen, 1], s=10, label=f"goal {label}")
+    ax.legend(fontsize=7, markerscale=2)
+    ax.set_title("option vectors at acquisitions (t-SNE)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return {"points": len(vectors), "labels": {lab: labels.count(lab) for lab in sorted(set(labels))}}
+
+
+def analyze(
+    kind: str, model_path: str | Path, env_id: str, episodes: int = 4, epsilon: float = 0.0,
+    out: str | Path = "analysis", seed: int = 0,
+) -> dict[str, Any]:  # fmt: skip
+    """
+    ``sb3-bonn analyze {trajectories,tsne,maze}``: record episodes of a saved model, draw the
+    figure and write the numbers to ``<out>/<kind>.json``.
+
+    :return: the numbers written.
+    """
+    from sb3_bonn.cli import load_model, make_env_source
+
+    model = load_model(model_path)
+    if not isinstance(model, BONN):
+        raise ValueError(f"{model_path} is not a BONN model: only BONN has acquisitions and options to show")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    recorded = record_episodes(model, make_env_source(env_id, epsilon), episodes, seed=seed)
+    numbers: dict[str, Any] = {"model": str(model_path), "env": env_id, "epsilon": epsilon, **option_statistics(recorded)}
+    if kind == "tsne":
+        numbers["figure"] = plot_tsne(recorded, out / "tsne.png", seed)
+    elif kind in ("trajectories", "maze"):
+        import gymnasium as gym
+
+        base = gym.make(env_id).unwrapped
+        if kind == "maze":
+            if not hasattr(base, "walls"):
+                raise ValueError(f"{env_id} is not the oracle maze")
+            # Each episode has its own maze: draw the first one on its own map.
+            walls = _maze_of_episode(model, env_id, epsilon, seed)
+            numbers["figure"] = plot_trajectories(recorded[:1], walls, out / "maze.png", "oracle maze: instruction requests")
+        else:
+            walls = rooms_walls(getattr(base, "k", 3))
+            numbers["figure"] = plot_trajectories(
+                recorded, walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=rooms_map_cell
+            )
+    else:
+        raise ValueError(f"unknown analysis {kind!r}: choose trajectories, tsne or maze")
+    (out / f"{kind}.json").write_text(json.dumps(numbers, indent=2, default=float))
+    return numbers
+
+
+def _maze_of_episode(model: BONN, env_id: str, epsilon: float, seed: int) -> np.ndarray:
+    """The walls of the first recorded episode's maze (the same seed draws the same maze)."""
+    from sb3_bonn.cli import make_env_source
+
+    vec_env = model.prepare_env(make_env_source(env_id, epsilon), n_envs=1, seed=seed)
+    vec_env.reset()
+    return np.array(vec_env.get_attr("walls")[0])

@@ -1,0 +1,112 @@
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from sb3_bonn import BONN
+from sb3_bonn.analysis import (
+    Episode,
+    Step,
+    goal_direction,
+    option_statistics,
+    plot_trajectories,
+    record_episodes,
+    rooms_map_cell,
+    rooms_walls,
+)
+from sb3_bonn.cli import main
+from sb3_bonn_envs import OracleMazeEnv, RoomsEnv
+
+RIGHT, DOWN = 3, 1
+
+
+def scripted_rooms_episode(actions: list[int], acquire) -> Episode:
+    """Play ``actions`` in the 2 x 2 rooms; ``acquire(t, room_changed)`` says where y is acquired."""
+    env = RoomsEnv(k=2)
+    _, info = env.reset(seed=0)
+    env.goal = (9, 9)
+    episode, room = Episode(start=info["cell"]), None
+    for t, a in enumerate(actions):
+        changed = info["room"] != room  # the room the agent decides in is new
+        room = info["room"]
+        _, reward, _terminated, _, next_info = env.step(a)
+        episode.steps.append(Step(cell=next_info["cell"], room=info["room"], goal=env.goal,
+                                  acquired=acquire(t, changed), option_index=-1, option=None))  # fmt: skip
+        episode.reward += reward
+        info = next_info
+    return episode
+
+
+def test_room_entry_policy_takes_one_acquisition_per_room() -> None:
+    # Right along row 2 into the next room, then down through the door into the room below.
+    actions = [DOWN, DOWN, RIGHT, RIGHT, RIGHT, RIGHT, RIGHT, RIGHT, RIGHT, DOWN, DOWN, DOWN, RIGHT]
+    episode = scripted_rooms_episode(actions, lambda t, changed: changed)
+    rooms = [s.room for s in episode.steps]
+    assert len(dict.fromkeys(rooms)) == 3  # three rooms visited
+    stats = option_statistics([episode])
+    assert stats["acquisitions_per_room_entered"] == 1.0
+    assert stats["acquisitions"] == 3
+    # Options last from one acquisition to the next: counted by hand from the room sequence.
+    entries = [t for t, r in enumerate(rooms) if t == 0 or r != rooms[t - 1]]
+    expected = np.diff([*entries, len(rooms)])
+    assert stats["mean_option_length"] == pytest.approx(expected.mean())
+    twice = scripted_rooms_episode(actions, lambda t, changed: changed or t == 1)
+    assert option_statistics([twice])["acquisitions_per_room_entered"] == pytest.approx(4 / 3)
+
+
+def test_maze_statistics_count_junctions() -> None:
+    env = OracleMazeEnv(size=5)
+    obs, info = env.reset(seed=2)
+    episode, done = Episode(start=info["cell"]), False
+    while not done:
+        junction = info["junction"]
+        obs, _reward, terminated, truncated, info = env.step(int(np.argmax(obs["instruction"])))
+        episode.steps.append(Step(cell=info["cell"], room=None, goal=env.goal, acquired=junction,
+                                  option_index=-1, option=None, junction=junction))  # fmt: skip
+        done = terminated or truncated
+    episode.success, episode.planner_calls = terminated, info["planner_calls"]
+    stats = option_statistics([episode])
+    if stats["acquisitions"]:
+        assert stats["share_of_acquisitions_at_junctions"] == 1.0
+    assert stats["success_rate"] == 1.0
+    assert stats["planner_calls_per_episode"] == len(episode.steps)
+
+
+def test_goal_direction() -> None:
+    step = Step(cell=(2, 2), room=(0, 0), goal=(12, 3), acquired=True, option_index=-1, option=None)
+    assert goal_direction(step) == "S"
+    assert goal_direction(Step((2, 2), (1, 1), (1, 13), True, -1, None)) == "NE"
+    assert goal_direction(Step((2, 2), (0, 0), (4, 4), True, -1, None)) == "here"
+
+
+def test_trajectory_figure_marks_every_acquisition(tmp_path: Path) -> None:
+    model = BONN("BonnPolicy", "Rooms2x2-v0", acquisition_cost=1.0, low_level=["position"], seed=0)
+    env = gym.make("Rooms2x2-v0", max_episode_steps=40)
+    episodes = record_episodes(model, env, n_episodes=3, seed=1)
+    assert len(episodes) == 3
+    assert all(1 <= len(e.steps) <= 40 for e in episodes)
+    acquisitions = sum(s.acquired for e in episodes for s in e.steps)
+    assert all(s.option is not None for e in episodes for s in e.steps if s.acquired)
+    drawn = plot_trajectories(episodes, rooms_walls(2), tmp_path / "t.png", "test", to_map=rooms_map_cell)
+    assert drawn["marked_points"] == acquisitions
+    assert (tmp_path / "t.png").stat().st_size > 0
+    walls = rooms_walls(2)
+    assert not walls[rooms_map_cell((0, 0))]
+    assert not walls[rooms_map_cell((9, 9))]
+
+
+def test_analyze_command_writes_figure_and_numbers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    model = BONN("DiscreteBonnPolicy", "Rooms2x2-v0", acquisition_cost=1.0, seed=0, n_episodes=4)
+    model.learn(500)
+    path = tmp_path / "dbonn.zip"
+    model.save(path)
+    main(["analyze", "trajectories", str(path), "--env", "Rooms2x2-v0", "--episodes", "2", "--out", str(tmp_path)])
+    numbers = json.loads((tmp_path / "trajectories.json").read_text())
+    assert numbers["figure"]["marked_points"] == numbers["acquisitions"]
+    assert (tmp_path / "trajectories.png").exists()
+    main(["analyze", "tsne", str(path), "--env", "Rooms2x2-v0", "--episodes", "6", "--out", str(tmp_path)])
+    tsne = json.loads((tmp_path / "tsne.json").read_text())
+    assert tsne["figure"]["points"] == tsne["acquisitions"]
+    capsys.readouterr()
