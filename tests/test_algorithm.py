@@ -112,18 +112,23 @@ def test_seeded_runs_are_reproducible(algo: str) -> None:
     assert not th.equal(runs[0][0], th.nn.utils.parameters_to_vector(other.policy.parameters()))
 
 
-PREDICT = """
+# One prediction loop, run in a fresh process on the saved model and here on the model in memory.
+PREDICTIONS = """
 import json, sys, numpy as np, torch as th
+
+def predictions(model):
+    env = model.prepare_env("CartPole-v1", n_envs=2, seed=3)
+    obs, state, starts, out = env.reset(), None, np.ones(2, dtype=bool), []
+    th.manual_seed(0)
+    for _ in range(30):
+        action, state = model.predict(obs, state=state, episode_start=starts, deterministic=False)
+        obs, _, starts, _ = env.step(action)
+        out.append(action.tolist())
+    return out
+"""
+FRESH_PROCESS = PREDICTIONS + """
 from sb3_bonn import {cls}
-model = {cls}.load(sys.argv[1])
-env = model.prepare_env("CartPole-v1", n_envs=2, seed=3)
-obs, state, starts, out = env.reset(), None, np.ones(2, dtype=bool), []
-th.manual_seed(0)
-for _ in range(30):
-    action, state = model.predict(obs, state=state, episode_start=starts, deterministic=False)
-    obs, _, starts, _ = env.step(action)
-    out.append(action.tolist())
-print(json.dumps(out))
+print(json.dumps(predictions({cls}.load(sys.argv[1]))))
 """
 
 
@@ -134,21 +139,16 @@ def test_save_load_in_a_fresh_process(tmp_path: Path, algo: str, cls: str) -> No
     path = tmp_path / "model.zip"
     model.save(path)
     script = tmp_path / "predict.py"
-    script.write_text(PREDICT.format(cls=cls))
+    script.write_text(FRESH_PROCESS.format(cls=cls))
     runs = [
         subprocess.run([sys.executable, str(script), str(path)], capture_output=True, text=True, check=True) for _ in range(2)
     ]
     here = json.loads(runs[0].stdout)
     assert here == json.loads(runs[1].stdout)
     # The loaded model is the saved one: the same predictions as the model in memory.
-    env = model.prepare_env("CartPole-v1", n_envs=2, seed=3)
-    obs, state, starts, mine = env.reset(), None, np.ones(2, dtype=bool), []
-    th.manual_seed(0)
-    for _ in range(30):
-        action, state = model.predict(obs, state=state, episode_start=starts, deterministic=False)
-        obs, _, starts, _ = env.step(action)
-        mine.append(action.tolist())
-    assert mine == here
+    namespace: dict = {}
+    exec(PREDICTIONS, namespace)
+    assert namespace["predictions"](model) == here
     loaded = type(model).load(path)
     assert loaded.policy.n_gru == 7
     if algo != "rpg":
