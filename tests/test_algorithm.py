@@ -207,6 +207,8 @@ def test_evaluate_counts_acquisitions_and_task_reward() -> None:
     assert set(result) == {"reward_mean", "reward_std", "obs_fraction", "acquisitions_mean", "length_mean"}
     with pytest.raises(ValueError, match="n_eval_episodes"):
         evaluate(rpg, "CartPole-v1", n_eval_episodes=0)
+    with pytest.raises(ValueError, match="spaces do not match"):
+        evaluate(model, make_vec_env("CartPole-v1", n_envs=2), n_eval_episodes=2)  # not wrapped for BONN
 
 
 def test_wrapped_environments_are_used_as_they_are() -> None:

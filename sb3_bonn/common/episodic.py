@@ -14,7 +14,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
-from stable_baselines3.common.utils import obs_as_tensor, safe_mean
+from stable_baselines3.common.utils import check_for_correct_spaces, obs_as_tensor, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
@@ -160,10 +160,17 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         :return: the vectorised environment.
         """
         if isinstance(env, str) or (callable(env) and not isinstance(env, (gym.Env, VecEnv))):
-            return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=self._wrap_base_env)
-        if isinstance(env, VecEnv):
-            return env
-        return self._wrap_env(self._wrap_base_env(env), self.verbose if hasattr(self, "verbose") else 0)
+            vec_env = make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=self._wrap_base_env)
+        elif isinstance(env, VecEnv):
+            vec_env = env
+        else:
+            vec_env = self._wrap_env(self._wrap_base_env(env), getattr(self, "verbose", 0))
+            if seed is not None:
+                vec_env.seed(seed)
+        if hasattr(self, "observation_space"):
+            # A model meets an environment after training too (evaluation): it must be the same kind.
+            check_for_correct_spaces(vec_env, self.observation_space, self.action_space)
+        return vec_env
 
     # ----------------------------------------------------------------------------- collection
     def collect_rollouts(  # type: ignore[override]
