@@ -35,6 +35,8 @@ ALGOS: dict[str, type[BaseAlgorithm]] = {"bonn": BONN, "rpg": RPG, "recurrent_pp
 DEFAULT_POLICY = {"bonn": "BonnPolicy", "rpg": "GruPolicy", "recurrent_ppo": "MlpLstmPolicy"}
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "benchmarks" / "hyperparams"
 DEFAULT_TIMESTEPS = 1_000_000
+SCHEDULED = ("learning_rate", "clip_range")  # the keys rl-zoo3 lets decay with 'lin_<value>'
+
 
 
 def parse_low_level(values: Sequence[str] | None) -> list[int] | list[str] | None:
@@ -71,14 +73,27 @@ def _noisy(env_id: str, epsilon: float) -> gym.Env:
     return ActionNoiseWrapper(gym.make(env_id), epsilon)
 
 
+def _literal(node: ast.expr) -> Any:
+    """A value of an rl-zoo3 ``policy_kwargs`` string: literals, ``dict(...)`` and ``nn.<Module>`` names."""
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+        return {kw.arg: _literal(kw.value) for kw in node.keywords if kw.arg is not None}
+    if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "nn":
+        module = getattr(th.nn, node.attr, None)
+        if not (isinstance(module, type) and issubclass(module, th.nn.Module)):
+            raise ValueError(f"nn.{node.attr} is not a torch.nn module")
+        return module
+    if isinstance(node, ast.List):
+        return [_literal(e) for e in node.elts]
+    if isinstance(node, ast.Tuple):
+        return tuple(_literal(e) for e in node.elts)
+    return ast.literal_eval(node)
+
+
 def _policy_kwargs(value: Any) -> dict[str, Any]:
     """rl-zoo3 writes ``policy_kwargs`` as a string ``"dict(...)"``; accept that or a mapping."""
     if isinstance(value, dict):
         return dict(value)
-    node = ast.parse(str(value), mode="eval").body
-    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
-        return {kw.arg: ast.literal_eval(kw.value) for kw in node.keywords if kw.arg is not None}
-    literal = ast.literal_eval(node)
+    literal = _literal(ast.parse(str(value), mode="eval").body)
     if not isinstance(literal, dict):
         raise ValueError(f"policy_kwargs must be a dict, got {value!r}")
     return literal
@@ -103,17 +118,18 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
     params = dict(entries.get(env_id) or {})
     if "policy_kwargs" in params:
         params["policy_kwargs"] = _policy_kwargs(params["policy_kwargs"])
-    if "learning_rate" in params:
-        params["learning_rate"] = parse_learning_rate(params["learning_rate"])
+    for key in SCHEDULED:
+        if key in params:
+            params[key] = parse_learning_rate(params[key])
     return params
 
 
 def parse_learning_rate(rate: float | str) -> float | LinearSchedule:
-    """A number, or rl-zoo3's ``lin_<number>``: a rate that decays linearly to zero over the training."""
+    """A number, or rl-zoo3's ``lin_<number>``: a value that decays linearly to zero over the training."""
     if not isinstance(rate, str):
         return rate
     if not rate.startswith("lin_"):
-        raise ValueError(f"learning_rate must be a number or 'lin_<number>', got {rate!r}")
+        raise ValueError(f"a scheduled value must be a number or 'lin_<number>', got {rate!r}")
     return LinearSchedule(float(rate[4:]), 0.0, 1.0)
 
 

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch as th
 
 from sb3_bonn import BONN
 from sb3_bonn.cli import load_hyperparams, main, parse_low_level
@@ -69,6 +70,11 @@ def test_hyperparams_in_rl_zoo_format(tmp_path: Path) -> None:
     schedule = load_hyperparams("rpg", "CartPole-v1", tmp_path)["learning_rate"]
     assert schedule(1.0) == pytest.approx(0.02)
     assert schedule(0.25) == pytest.approx(0.005)
+    (tmp_path / "recurrent_ppo.yml").write_text(
+        "CartPole-v1:\n  policy_kwargs: \"dict(activation_fn=nn.ReLU, net_arch=dict(pi=[64], vf=[64]))\"\n"
+    )
+    nested = load_hyperparams("recurrent_ppo", "CartPole-v1", tmp_path)["policy_kwargs"]
+    assert nested == {"activation_fn": th.nn.ReLU, "net_arch": {"pi": [64], "vf": [64]}}
     assert parse_low_level(["1", "3"]) == [1, 3]
     assert parse_low_level(["position"]) == ["position"]
     assert parse_low_level(None) is None
