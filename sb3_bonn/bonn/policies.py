@@ -56,9 +56,10 @@ class BonnPolicy(EpisodicRecurrentPolicy):
 
     ``y_t`` enters nothing but the option model, whose output is selected only where
     ``sigma_t = 1``: on the other steps ``y_t`` reaches no action and no state. The recurrent
-    state is ``(h, o_last)``. The value baseline (an addition to the paper, offered beside its
+    state is ``(h, o_last, counters)``, the counters holding the D-BONN option index and the
+    step in the episode. The value baseline (an addition to the paper, offered beside its
     moving average) reads the inputs of the acquisition model, ``(h_{t-1}, x_t)``, which do not
-    depend on the step's own choices.
+    depend on the step's own choices; its gradient stops there.
 
     :param observation_space: ``Dict({"x": Box, "y": Box})``.
     :param action_space: ``MultiDiscrete([2, n])``: ``(sigma, a)``.
