@@ -9,3 +9,15 @@ CartPole-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=16, n_gru=16)"
+
+# Measured on seed 0 (benchmarks/README.md): -3.63 on 100 episodes after 10 M steps, at the
+# current-room limit (-4.18). The 5-seed Table 1 runs are still to come.
+Rooms3x3-v0:
+  n_timesteps: !!float 1e7
+  policy: 'GruPolicy'
+  n_envs: 8
+  n_episodes: 32
+  learning_rate: 0.003
+  gamma: 0.99
+  baseline: 'moving_average'
+  policy_kwargs: "dict(n_repr=32, n_gru=32)"
