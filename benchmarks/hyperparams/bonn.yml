@@ -12,3 +12,17 @@ CartPole-v0:
   baseline: 'moving_average'
   max_grad_norm: 1.0
   policy_kwargs: "dict(n_x=5, n_y=5, n_gru=5, option_model='gru')"
+
+# Measured on seed 0, lambda 1, blind (benchmarks/README.md): -7.72 at 34% obs after 10 M steps
+# (paper: -7.4 at 36%). The 5-seed Table 1 runs are still to come.
+Rooms3x3-v0:
+  n_timesteps: !!float 1e7
+  policy: 'BonnPolicy'
+  n_envs: 8
+  acquisition_cost: 1.0
+  cost_warmup: 0.5
+  n_episodes: 32
+  learning_rate: 0.003
+  gamma: 0.99
+  baseline: 'moving_average'
+  policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
