@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_bonn_envs.noise import check_epsilon, noisy_action
-from sb3_bonn_envs.rendering import text_to_rgb
+from sb3_bonn_envs.rendering import RENDER_MODES, check_render_mode, text_to_rgb
 from sb3_bonn_envs.rooms import GOAL_REWARD, MOVES, STEP_REWARD
 
 NEIGHBOURHOOD = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)])  # the 9 cells, row by row
@@ -104,22 +104,20 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     :param render_mode: ``"rgb_array"`` or ``"ansi"``.
     """
 
-    metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 8}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 8}
 
     def __init__(
         self, size: int = 5, epsilon: float = 0.0, max_steps: int | None = None, render_mode: str | None = None
     ) -> None:
         if int(size) != size or size < 2:
             raise ValueError(f"the maze is too small: size must be an integer >= 2 (rooms per side), got {size}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.size = int(size)
         self.epsilon = check_epsilon(epsilon)
         n_free = self.size * self.size + (self.size * self.size - 1)  # rooms and the passages of a spanning tree
         self.max_steps = int(max_steps) if max_steps is not None else 4 * n_free
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
         self.action_space = spaces.Discrete(4)
         self.observation_space = spaces.Dict({"surroundings": spaces.MultiBinary(18), "instruction": spaces.MultiBinary(4)})
         self.walls = generate_maze(self.size, np.random.default_rng(0))

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_bonn_envs.noise import check_epsilon, noisy_action
-from sb3_bonn_envs.rendering import text_to_rgb
+from sb3_bonn_envs.rendering import RENDER_MODES, check_render_mode, text_to_rgb
 
 ROOM = 5  # cells per side of a room
 DOOR = ROOM // 2  # doors sit at the midpoint of a wall
@@ -57,16 +57,14 @@ class RoomsEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     :param render_mode: ``"rgb_array"`` or ``"ansi"``.
     """
 
-    metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 8}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 8}
 
     def __init__(self, k: int = 3, epsilon: float = 0.0, render_mode: str | None = None) -> None:
         if int(k) != k or k < 1:
             raise ValueError(f"k is the number of rooms per side and must be an integer >= 1, got {k}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.k = int(k)
         self.epsilon = check_epsilon(epsilon)
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
         self.size = self.k * ROOM
         self.action_space = spaces.Discrete(4)
         self.observation_space = spaces.Dict(
