@@ -268,10 +268,11 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         policy_loss = -(evaluation.log_prob * advantages * mask).sum() / n_steps
         entropy = (evaluation.entropy * mask).sum() / n_steps
         loss = policy_loss - self.ent_coef * entropy
-        returns_t = th.as_tensor(returns, dtype=th.float32, device=self.device)
-        value_loss = (((returns_t - evaluation.values) ** 2) * mask).sum() / n_steps
         if self.baseline == "value":
+            returns_t = th.as_tensor(returns, dtype=th.float32, device=self.device)
+            value_loss = (((returns_t - evaluation.values) ** 2) * mask).sum() / n_steps
             loss = loss + self.vf_coef * value_loss
+            self.logger.record("train/value_loss", value_loss.item())
 
         self.policy.optimizer.zero_grad()
         loss.backward()
@@ -287,7 +288,6 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/policy_loss", policy_loss.item())
         self.logger.record("train/entropy", entropy.item())
-        self.logger.record("train/value_loss", value_loss.item())
         self.logger.record("train/grad_norm", grad_norm.item())
         self.logger.record("train/episodes", len(batch.lengths))
         for key, value in self.policy.batch_statistics(batch.actions.cpu().numpy(), mask_np).items():
