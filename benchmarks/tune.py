@@ -21,7 +21,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_bonn.cli import _policy_kwargs, make_env_source, parse_learning_rate, train
+from sb3_bonn.cli import _policy_kwargs, make_env_source, parse_schedule, train
 from sb3_bonn.common.evaluation import evaluate
 
 
@@ -72,7 +72,7 @@ def main() -> None:
 
     overrides = {name: parse_value(value) for name, value in (item.split("=", 1) for item in args.set)}
     if "learning_rate" in overrides:
-        overrides["learning_rate"] = parse_learning_rate(overrides["learning_rate"])
+        overrides["learning_rate"] = parse_schedule(overrides["learning_rate"])
     print(f"{args.algo} on {args.env}, seed {args.seed}, changed: {json.dumps(args.set)}", flush=True)
     start = time.perf_counter()
     model = train(

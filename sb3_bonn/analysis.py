@@ -39,6 +39,7 @@ class Episode:
     reward: float = 0.0
     success: bool = False
     planner_calls: int = 0
+    walls: np.ndarray | None = None  # the maze of the episode (each has its own)
 
 
 def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0, deterministic: bool = False) -> list[Episode]:
@@ -63,7 +64,12 @@ def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0,
     if "cell" not in info:
         raise ValueError("the environment reports no info['cell']: trajectories need the rooms or the maze")
     state, start = None, np.ones(1, dtype=bool)
-    episode = Episode(start=tuple(info["cell"]))
+    has_maze = vec_env.has_attr("walls")
+
+    def new_episode(start: tuple[int, int]) -> Episode:
+        return Episode(start=start, walls=np.array(vec_env.get_attr("walls")[0]) if has_maze else None)
+
+    episode = new_episode(tuple(info["cell"]))
     while len(episodes) < n_episodes:
         action, state = model.predict(obs, state=state, episode_start=start, deterministic=deterministic)
         obs, _, dones, infos = vec_env.step(action)
@@ -88,7 +94,7 @@ def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0,
             episode.success = not info.get("TimeLimit.truncated", False)
             episode.planner_calls = int(info.get("planner_calls", 0))
             episodes.append(episode)
-            episode = Episode(start=tuple(vec_env.reset_infos[0].get("cell", (0, 0))))
+            episode = new_episode(tuple(vec_env.reset_infos[0]["cell"]))
     return episodes
 
 
@@ -266,17 +272,17 @@ def analyze(
     if kind == "tsne":
         numbers["figure"] = plot_tsne(recorded, out / "tsne.png", seed)
     elif kind in ("trajectories", "maze"):
-        import gymnasium as gym
-
-        base = gym.make(env_id).unwrapped
         if kind == "maze":
-            if not hasattr(base, "walls"):
+            if recorded[0].walls is None:
                 raise ValueError(f"{env_id} is not the oracle maze")
             # Each episode has its own maze: draw the first one on its own map.
-            walls = _maze_of_episode(model, env_id, epsilon, seed)
-            numbers["figure"] = plot_trajectories(recorded[:1], walls, out / "maze.png", "oracle maze: instruction requests")
+            numbers["figure"] = plot_trajectories(
+                recorded[:1], recorded[0].walls, out / "maze.png", "oracle maze: instruction requests"
+            )
         else:
-            walls = rooms_walls(getattr(base, "k", 3))
+            import gymnasium as gym
+
+            walls = rooms_walls(getattr(gym.make(env_id).unwrapped, "k", 3))
             numbers["figure"] = plot_trajectories(
                 recorded, walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=rooms_map_cell
             )
@@ -284,12 +290,3 @@ def analyze(
         raise ValueError(f"unknown analysis {kind!r}: choose trajectories, tsne or maze")
     (out / f"{kind}.json").write_text(json.dumps(numbers, indent=2, default=float))
     return numbers
-
-
-def _maze_of_episode(model: BONN, env_id: str, epsilon: float, seed: int) -> np.ndarray:
-    """The walls of the first recorded episode's maze (the same seed draws the same maze)."""
-    from sb3_bonn.cli import make_env_source
-
-    vec_env = model.prepare_env(make_env_source(env_id, epsilon), n_envs=1, seed=seed)
-    vec_env.reset()
-    return np.array(vec_env.get_attr("walls")[0])

@@ -19,12 +19,11 @@ import yaml
 from gymnasium.envs.registration import load_env_creator
 from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_bonn.bonn import BONN
-from sb3_bonn.common.episodic import EpisodicPolicyGradient
+from sb3_bonn.common.episodic import EpisodicPolicyGradient, vectorize
 from sb3_bonn.common.evaluation import evaluate
 from sb3_bonn.common.wrappers import ActionNoiseWrapper
 from sb3_bonn.rpg import RPG
@@ -36,7 +35,6 @@ DEFAULT_POLICY = {"bonn": "BonnPolicy", "rpg": "GruPolicy", "recurrent_ppo": "Ml
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "benchmarks" / "hyperparams"
 DEFAULT_TIMESTEPS = 1_000_000
 SCHEDULED = ("learning_rate", "clip_range")  # the keys rl-zoo3 lets decay with 'lin_<value>'
-
 
 
 def parse_low_level(values: Sequence[str] | None) -> list[int] | list[str] | None:
@@ -120,11 +118,11 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
         params["policy_kwargs"] = _policy_kwargs(params["policy_kwargs"])
     for key in SCHEDULED:
         if key in params:
-            params[key] = parse_learning_rate(params[key])
+            params[key] = parse_schedule(params[key])
     return params
 
 
-def parse_learning_rate(rate: float | str) -> float | LinearSchedule:
+def parse_schedule(rate: float | str) -> float | LinearSchedule:
     """A number, or rl-zoo3's ``lin_<number>``: a value that decays linearly to zero over the training."""
     if not isinstance(rate, str):
         return rate
@@ -190,7 +188,7 @@ def train(
     if issubclass(cls, EpisodicPolicyGradient):
         model: BaseAlgorithm = cls(policy, source, **params)
     else:
-        model = cls(policy, make_vec_env(source, n_envs=params.pop("n_envs", 1), seed=seed), **params)
+        model = cls(policy, vectorize(source, n_envs=params.pop("n_envs", 1), seed=seed), **params)
     return model.learn(n_timesteps, callback=callback, progress_bar=progress_bar)
 
 
@@ -293,8 +291,7 @@ def _benchmark(args: argparse.Namespace) -> None:
         report = run_table1(seeds=args.seeds, rows=args.rows, quick=args.quick, **common)
         print(report.read_text())
     else:
-        check_epsilon(args.epsilon)
-        gym.spec(args.env)
+        make_env_source(args.env, args.epsilon)  # a bad id or epsilon fails here, before any run
         run_pareto(env=args.env, epsilon=args.epsilon, lambdas=args.lambdas, seeds=args.seeds,
                    low_level=args.low_level, **common)  # fmt: skip
 

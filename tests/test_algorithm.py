@@ -126,10 +126,13 @@ def predictions(model):
         out.append(action.tolist())
     return out
 """
-FRESH_PROCESS = PREDICTIONS + """
+FRESH_PROCESS = (
+    PREDICTIONS
+    + """
 from sb3_bonn import {cls}
 print(json.dumps(predictions({cls}.load(sys.argv[1]))))
 """
+)
 
 
 @pytest.mark.parametrize(("algo", "cls"), [("bonn", "BONN"), ("dbonn", "BONN"), ("rpg", "RPG")])

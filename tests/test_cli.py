@@ -71,7 +71,7 @@ def test_hyperparams_in_rl_zoo_format(tmp_path: Path) -> None:
     assert schedule(1.0) == pytest.approx(0.02)
     assert schedule(0.25) == pytest.approx(0.005)
     (tmp_path / "recurrent_ppo.yml").write_text(
-        "CartPole-v1:\n  policy_kwargs: \"dict(activation_fn=nn.ReLU, net_arch=dict(pi=[64], vf=[64]))\"\n"
+        'CartPole-v1:\n  policy_kwargs: "dict(activation_fn=nn.ReLU, net_arch=dict(pi=[64], vf=[64]))"\n'
     )
     nested = load_hyperparams("recurrent_ppo", "CartPole-v1", tmp_path)["policy_kwargs"]
     assert nested == {"activation_fn": th.nn.ReLU, "net_arch": {"pi": [64], "vf": [64]}}

@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
@@ -24,6 +25,27 @@ from sb3_bonn.common.policies import EpisodicRecurrentPolicy
 Baseline = Literal["moving_average", "value", "none"]
 EnvSource = GymEnv | str | Callable[[], gym.Env]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
+
+
+def vectorize(
+    env: EnvSource,
+    n_envs: int = 1,
+    seed: int | None = None,
+    wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
+    verbose: int = 0,
+) -> VecEnv:
+    """
+    An id or a function making an environment (``n_envs`` copies), a plain environment (one), or
+    a ``VecEnv`` (as it is), as a monitored ``VecEnv``; ``wrapper_class`` goes around each copy.
+    """
+    if isinstance(env, VecEnv):
+        return env
+    if isinstance(env, str) or (callable(env) and not isinstance(env, gym.Env)):
+        return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=wrapper_class)
+    vec_env = BaseAlgorithm._wrap_env(wrapper_class(env) if wrapper_class else env, verbose)
+    if seed is not None:
+        vec_env.seed(seed)
+    return vec_env
 
 
 class EpisodicPolicyGradient(OnPolicyAlgorithm):
@@ -159,14 +181,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         :param seed: seed of the copies.
         :return: the vectorised environment.
         """
-        if isinstance(env, str) or (callable(env) and not isinstance(env, (gym.Env, VecEnv))):
-            vec_env = make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=self._wrap_base_env)
-        elif isinstance(env, VecEnv):
-            vec_env = env
-        else:
-            vec_env = self._wrap_env(self._wrap_base_env(env), getattr(self, "verbose", 0))
-            if seed is not None:
-                vec_env.seed(seed)
+        vec_env = vectorize(env, n_envs, seed, self._wrap_base_env, getattr(self, "verbose", 0))
         if hasattr(self, "observation_space"):
             # A model meets an environment after training too (evaluation): it must be the same kind.
             check_for_correct_spaces(vec_env, self.observation_space, self.action_space)

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient
+from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, vectorize
 
 
 def evaluate(
@@ -47,12 +44,8 @@ def evaluate(
     n_envs = min(n_envs, n_eval_episodes)
     if isinstance(model, EpisodicPolicyGradient):
         vec_env = model.prepare_env(env, n_envs=n_envs, seed=seed)
-    elif isinstance(env, VecEnv):
-        vec_env = env
-    elif isinstance(env, gym.Env):
-        vec_env = make_vec_env(lambda: env, n_envs=1, seed=seed)
     else:
-        vec_env = make_vec_env(env, n_envs=n_envs, seed=seed)
+        vec_env = vectorize(env, n_envs=n_envs, seed=seed)
     n = vec_env.num_envs
     task_return, acquired, length = np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
     episodes: list[tuple[float, float, int]] = []
