@@ -2,7 +2,7 @@
 
 from gymnasium.envs.registration import register, registry
 
-from sb3_bonn_envs.limits import full_knowledge_return, room_tour_return
+from sb3_bonn_envs.limits import full_knowledge_return, maze_request_limit, room_tour_return
 from sb3_bonn_envs.maze import OracleMazeEnv
 from sb3_bonn_envs.noise import noisy_action
 from sb3_bonn_envs.rooms import RoomsEnv
@@ -19,4 +19,12 @@ for env_id, entry_point, kwargs, max_episode_steps in CONFIGURATIONS:
     if env_id not in registry:
         register(id=env_id, entry_point=entry_point, kwargs=kwargs, max_episode_steps=max_episode_steps)
 
-__all__ = ["CONFIGURATIONS", "OracleMazeEnv", "RoomsEnv", "full_knowledge_return", "noisy_action", "room_tour_return"]
+__all__ = [
+    "CONFIGURATIONS",
+    "OracleMazeEnv",
+    "RoomsEnv",
+    "full_knowledge_return",
+    "maze_request_limit",
+    "noisy_action",
+    "room_tour_return",
+]

@@ -1,8 +1,10 @@
-"""Exact limits of the k x k rooms: what the best possible agents would score (Section 5.2).
+"""Exact limits of the environments: what the best possible agents would score or need.
 
-Two agents bound what can be learned: one that knows the map and the goal (the paper's R-PG
-sees only the current room, so this is an upper bound for every agent here), and one that
-sees only its current room at epsilon = 0, the best an R-PG or a BONN agent can do.
+Two agents bound what can be learned in the k x k rooms (Section 5.2): one that knows the map
+and the goal (the paper's R-PG sees only the current room, so this is an upper bound for every
+agent here), and one that sees only its current room at epsilon = 0, the best an R-PG or a BONN
+agent can do. In the oracle maze (Section 5.5), the agent that asks for an instruction only
+where it cannot do without one bounds how few requests can be made, and where.
 """
 
 from __future__ import annotations
@@ -12,7 +14,8 @@ from functools import cache
 
 import numpy as np
 
-from sb3_bonn_envs.rooms import DOOR, GOAL_REWARD, ROOM, STEP_REWARD, RoomsEnv
+from sb3_bonn_envs.maze import OracleMazeEnv, next_action
+from sb3_bonn_envs.rooms import DOOR, GOAL_REWARD, MOVES, ROOM, STEP_REWARD, RoomsEnv
 
 HORIZON = 300
 
@@ -114,3 +117,33 @@ def room_tour_return(k: int) -> float:
     mean_steps = (first_room + cost_to_go(1 << index[(0, 0)], (0, 0), start)) / n_goals
     # Reaching the goal in n steps returns -(n - 1) + 20.
     return float(GOAL_REWARD + STEP_REWARD * (mean_steps - 1))
+
+
+def maze_request_limit(size: int = 5, episodes: int = 2000, seed: int = 0) -> dict[str, float]:
+    """
+    The requests of an agent with perfect memory that asks the planner only where it must, on
+    the mazes, starts and goals of ``OracleMazeEnv(size)`` at epsilon = 0: at the start unless it
+    is a dead end (one way out), and at every junction (3 or more open neighbours) it passes on
+    the shortest path; corridors and bends it follows from its surroundings and its last move.
+
+    :param size: rooms per side.
+    :param episodes: episodes drawn, with seeds ``seed, seed + 1, ...``.
+    :param seed: the first seed.
+    :return: ``requests_per_step`` and ``share_at_junctions`` over all the episodes.
+    """
+    env = OracleMazeEnv(size=size)
+    requests, at_junctions, steps = 0, 0, 0
+    for episode in range(episodes):
+        env.reset(seed=seed + episode)
+        ways_out = sum(not env.walls[env.cell[0] + dr, env.cell[1] + dc] for dr, dc in MOVES)
+        if ways_out >= 2:
+            requests += 1
+            at_junctions += ways_out >= 3
+        terminated = False
+        while not terminated:
+            _, _, terminated, _, info = env.step(next_action(env.distances, env.cell))
+            steps += 1
+            if not terminated and info["junction"]:
+                requests += 1
+                at_junctions += 1
+    return {"requests_per_step": requests / steps, "share_at_junctions": at_junctions / requests}

@@ -18,28 +18,34 @@ NEIGHBOURHOOD = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)])  
 
 def generate_maze(size: int, rng: np.random.Generator) -> np.ndarray:
     """
-    A random perfect maze (connected, no loops) of ``size x size`` rooms by depth-first search,
+    A random perfect maze (connected, no loops) of ``size x size`` rooms by randomised Kruskal
     on a ``(2 size + 1)`` square grid where ``True`` is a wall: rooms at odd coordinates, the
     cells between two rooms open when a passage joins them.
+
+    Kruskal rather than a depth-first backtracker: the paper's maze has crossroads, and a
+    backtracker's long corridors leave few (9% of the rooms at size 5, against 22% here), so few
+    that even an agent that asks only when it must would make 40% of its requests away from them
+    (:func:`sb3_bonn_envs.limits.maze_request_limit`).
     """
     n = 2 * size + 1
     walls = np.ones((n, n), dtype=bool)
-    visited = np.zeros((size, size), dtype=bool)
-    stack = [(int(rng.integers(size)), int(rng.integers(size)))]
-    visited[stack[0]] = True
-    walls[2 * stack[0][0] + 1, 2 * stack[0][1] + 1] = False
-    while stack:
-        r, c = stack[-1]
-        options = [(r + dr, c + dc) for dr, dc in MOVES if 0 <= r + dr < size and 0 <= c + dc < size]
-        options = [cell for cell in options if not visited[cell]]
-        if not options:
-            stack.pop()
-            continue
-        nr, nc = options[int(rng.integers(len(options)))]
-        visited[nr, nc] = True
-        walls[r + nr + 1, c + nc + 1] = False  # the cell between the two rooms
-        walls[2 * nr + 1, 2 * nc + 1] = False
-        stack.append((nr, nc))
+    walls[1::2, 1::2] = False  # the rooms
+    parent = np.arange(size * size)
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]  # path halving
+            i = int(parent[i])
+        return i
+
+    edges = [(r, c, r + dr, c + dc) for r in range(size) for c in range(size) for dr, dc in ((0, 1), (1, 0))]
+    edges = [(r, c, nr, nc) for r, c, nr, nc in edges if nr < size and nc < size]
+    for index in rng.permutation(len(edges)):
+        r, c, nr, nc = edges[index]
+        a, b = root(r * size + c), root(nr * size + nc)
+        if a != b:  # joining two trees never closes a loop
+            parent[a] = b
+            walls[r + nr + 1, c + nc + 1] = False  # the cell between the two rooms
     return walls
 
 
@@ -58,12 +64,16 @@ def bfs_distances(walls: np.ndarray, source: tuple[int, int]) -> np.ndarray:
     return dist
 
 
+def next_action(distances: np.ndarray, cell: tuple[int, int]) -> int:
+    """The first action of a shortest path from ``cell``, read from the distances to the goal."""
+    r, c = cell
+    options = [(distances[r + dr, c + dc], a) for a, (dr, dc) in enumerate(MOVES) if distances[r + dr, c + dc] >= 0]
+    return min(options)[1]
+
+
 def plan(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> int:
     """The path planner: the first action of a shortest path from ``start`` to ``goal``, by BFS over the map."""
-    dist = bfs_distances(walls, goal)
-    r, c = start
-    options = [(dist[r + dr, c + dc], a) for a, (dr, dc) in enumerate(MOVES) if dist[r + dr, c + dc] >= 0]
-    return min(options)[1]
+    return next_action(bfs_distances(walls, goal), start)
 
 
 class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
@@ -82,9 +92,10 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     ## Observation Space
     ``Dict``: ``"surroundings"``, ``MultiBinary(18)``: for the 9 cells around and under the
     agent (row by row), 9 bits "wall", then 9 bits "goal"; ``"instruction"``,
-    ``MultiBinary(4)``, the one-hot of the planner's next action. The planner runs a
-    breadth-first search over the whole map at every step; ``info["planner_calls"]`` counts
-    the runs of the episode, and ``info["cell"]``, ``info["goal"]`` and ``info["junction"]``
+    ``MultiBinary(4)``, the one-hot of the planner's next action. The planner searches the
+    whole map breadth-first from the goal once per episode and reads the next action off those
+    distances at every step; ``info["planner_calls"]`` counts the instructions it gave in the
+    episode, and ``info["cell"]``, ``info["goal"]`` and ``info["junction"]``
     (3 or more open neighbours) are there for the analysis.
 
     ## Rewards
@@ -123,6 +134,7 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self.walls = generate_maze(self.size, np.random.default_rng(0))
         self.cell = (1, 1)
         self.goal = (1, 1)
+        self.distances = bfs_distances(self.walls, self.goal)
         self.steps = 0
         self.planner_calls = 0
 
@@ -138,7 +150,7 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         goal = np.array([(rr, cc) == self.goal for rr, cc in around])
         instruction = np.zeros(4, dtype=np.int8)
         if self.cell != self.goal:
-            instruction[plan(self.walls, self.cell, self.goal)] = 1
+            instruction[next_action(self.distances, self.cell)] = 1
             self.planner_calls += 1
         return {"surroundings": np.concatenate([wall, goal]).astype(np.int8), "instruction": instruction}
 
@@ -158,6 +170,7 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self.walls = generate_maze(self.size, self.np_random)
         rooms = self.np_random.choice(self.size * self.size, size=2, replace=False)
         self.cell, self.goal = ((2 * int(i // self.size) + 1, 2 * int(i % self.size) + 1) for i in rooms)
+        self.distances = bfs_distances(self.walls, self.goal)
         self.steps = 0
         self.planner_calls = 0
         return self._obs(), self._info()

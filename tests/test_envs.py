@@ -7,7 +7,14 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import sb3_bonn  # noqa: F401  (registers the environments)
 from sb3_bonn import AcquisitionWrapper, ActionNoiseWrapper
 from sb3_bonn.cli import make_env_source
-from sb3_bonn_envs import CONFIGURATIONS, OracleMazeEnv, RoomsEnv, full_knowledge_return, room_tour_return
+from sb3_bonn_envs import (
+    CONFIGURATIONS,
+    OracleMazeEnv,
+    RoomsEnv,
+    full_knowledge_return,
+    maze_request_limit,
+    room_tour_return,
+)
 from sb3_bonn_envs.maze import bfs_distances, generate_maze, plan
 from sb3_bonn_envs.rooms import DOOR, MOVES, ROOM
 
@@ -209,3 +216,14 @@ def test_limits() -> None:
     for k in (2, 3):
         assert room_tour_return(k) < full_knowledge_return(k)
     assert room_tour_return(3) == pytest.approx(-4.18, abs=0.01)
+
+
+def test_maze_request_limit() -> None:
+    # 2 x 2 rooms have no junction: the minimal asker asks at most once, at a start with two ways out.
+    small = maze_request_limit(size=2, episodes=50)
+    assert small["share_at_junctions"] == 0.0
+    assert 0.0 < small["requests_per_step"] <= 1 / 2  # one request, then at least 2 steps to the next room
+    # The default maze leaves room for the targets: <= 30% of steps, >= 70% at junctions.
+    limit = maze_request_limit(size=5, episodes=300)
+    assert limit["requests_per_step"] < 0.3
+    assert limit["share_at_junctions"] > 0.7

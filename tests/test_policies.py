@@ -29,9 +29,11 @@ def rollout(policy, env: AcquisitionWrapper, seed: int, perturb: np.ndarray | No
     return np.array(actions), np.array(states)
 
 
-@pytest.mark.parametrize("option_model", ["gru", "linear"])
-def test_y_has_no_influence_without_acquisition(option_model: str) -> None:
-    model = BONN("BonnPolicy", "CartPole-v1", acquisition_cost=0.1, seed=0, policy_kwargs={"option_model": option_model})
+@pytest.mark.parametrize("kwargs", [{"option_model": "gru"}, {"option_model": "linear"}, {"n_y": None}])
+def test_y_has_no_influence_without_acquisition(kwargs: dict) -> None:
+    model = BONN("BonnPolicy", "CartPole-v1", acquisition_cost=0.1, seed=0, policy_kwargs=kwargs)
+    if kwargs.get("n_y", 5) is None:  # y enters the option model raw: 5 + 4 inputs for the GRU
+        assert model.policy.option_net.weight_ih.shape == (3 * 5, 5 + 4)
     env = AcquisitionWrapper(gym.make("CartPole-v1"), 0.1)
     for seed in range(5):
         actions, states = rollout(model.policy, env, seed)

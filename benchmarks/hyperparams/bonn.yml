@@ -26,3 +26,18 @@ Rooms3x3-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
+
+# The oracle maze (Section 5.5): x = the surroundings, y = the planner's instruction, which
+# enters the option model as it is (n_y=None); N_x = 10 and N_gru = 5 as in the paper.
+OracleMaze-v0:
+  n_timesteps: !!float 3e6
+  policy: 'BonnPolicy'
+  n_envs: 8
+  acquisition_cost: 1.0
+  low_level: ['surroundings']
+  cost_warmup: 0.5
+  n_episodes: 32
+  learning_rate: 0.003
+  gamma: 0.99
+  baseline: 'moving_average'
+  policy_kwargs: "dict(n_x=10, n_y=None, n_gru=5, option_model='gru')"

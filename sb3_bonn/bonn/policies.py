@@ -65,7 +65,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     :param action_space: ``MultiDiscrete([2, n])``: ``(sigma, a)``.
     :param lr_schedule: learning-rate schedule.
     :param n_x: size of the representation of ``x`` (``N_x``).
-    :param n_y: size of the representation of ``y`` (``N_y``).
+    :param n_y: size of the representation of ``y`` (``N_y``); ``None``: ``y`` enters the option
+        model as it is, with no representation (the maze of Section 5.5).
     :param n_gru: size of the actor's and the option model's states (``N_gru``).
     :param option_model: ``"gru"`` (Section 3.1) or ``"linear"`` (Section 5.2).
     :param n_options: ``K`` for D-BONN (Section 4.3): the option model becomes a choice among
@@ -87,7 +88,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         action_space: spaces.Space,
         lr_schedule: Schedule,
         n_x: int = 5,
-        n_y: int = 5,
+        n_y: int | None = 5,
         n_gru: int = 5,
         option_model: OptionModel = "gru",
         n_options: int | None = None,
@@ -107,7 +108,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             )
         if not (isinstance(action_space, spaces.MultiDiscrete) and len(action_space.nvec) == 2 and action_space.nvec[0] == 2):
             raise TypeError(f"BonnPolicy needs the joint action space MultiDiscrete([2, n]), got {action_space}")
-        if min(n_x, n_y, n_gru) < 1:
+        if min(n_x, n_gru, 1 if n_y is None else n_y) < 1:
             raise ValueError(f"n_x, n_y and n_gru must be >= 1, got {n_x}, {n_y}, {n_gru}")
         if option_model not in ("gru", "linear"):
             raise ValueError(f"option_model must be 'gru' or 'linear', got {option_model!r}")
@@ -135,7 +136,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         x_dim = observation_space["x"].shape[0]
         y_dim = observation_space["y"].shape[0]
         self.x_net = nn.Sequential(nn.Linear(x_dim, n_x), nn.ReLU())
-        self.y_net = nn.Sequential(nn.Linear(y_dim, n_y), nn.ReLU())
+        self.y_net = nn.Identity() if n_y is None else nn.Sequential(nn.Linear(y_dim, n_y), nn.ReLU())
+        n_y = y_dim if n_y is None else n_y  # the width that enters the option model
         self.acquisition_net = nn.Linear(n_gru + n_x, 1)
         nn.init.zeros_(self.acquisition_net.bias)
         if self.n_options is None:
