@@ -11,6 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
+from sb3_bonn.common.episodic import vectorize
 
 
 def collect(model) -> None:
@@ -297,3 +298,10 @@ def test_control_gates_acquire_at_their_rate(gate: str) -> None:
         assert abs(rate - 0.25) < 4 * np.sqrt(0.25 * 0.75 / n)
     with pytest.raises(ValueError, match="gate_rate"):
         make("bonn", policy_kwargs=dict(gate=gate))
+
+
+def test_vectorize_never_asks_for_rendering() -> None:
+    # An rgb_array LunarLander that is never rendered keeps its engine particles: it slows down.
+    vec_env = vectorize("LunarLander-v3", n_envs=2, seed=0)
+    assert [env.unwrapped.render_mode for env in vec_env.envs] == [None, None]
+    assert vectorize(vec_env) is vec_env
