@@ -65,6 +65,7 @@ def main() -> None:
     parser.add_argument("--acquisition-cost", type=float)
     parser.add_argument("--low-level", nargs="+")
     parser.add_argument("--every", type=int, default=100_000)
+    parser.add_argument("--save", help="where to save the trained model (.zip), for `sb3-bonn analyze`")
     parser.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE", help="constructor keywords to change")
     args = parser.parse_args()
     th.set_num_threads(1)
@@ -79,6 +80,8 @@ def main() -> None:
         args.algo, args.env, timesteps=int(args.timesteps), seed=args.seed, acquisition_cost=args.acquisition_cost,
         low_level=args.low_level, epsilon=args.epsilon, overrides=overrides, callback=Progress(args.every),
     )  # fmt: skip
+    if args.save:
+        model.save(args.save)
     result = evaluate(model, make_env_source(args.env, args.epsilon), n_eval_episodes=100, seed=123)
     print(f"EVAL after {time.perf_counter() - start:.0f} s: {json.dumps(result)}", flush=True)
 

@@ -19,7 +19,11 @@ from sb3_bonn.common.episodic import EnvSource
 
 @dataclass
 class Step:
-    """One step of a recorded episode, with what the figures and statistics need."""
+    """
+    One step of a recorded episode, with what the figures and statistics need: ``cell`` is where
+    the step took the agent (the path); ``room`` and ``junction`` describe where it stood when it
+    chose, which is where an acquisition is made.
+    """
 
     cell: tuple[int, int]
     room: tuple[int, int] | None
@@ -73,18 +77,18 @@ def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0,
     while len(episodes) < n_episodes:
         action, state = model.predict(obs, state=state, episode_start=start, deterministic=deterministic)
         obs, _, dones, infos = vec_env.step(action)
-        info = infos[0]
+        where, info = info, infos[0]  # where the agent chose, and the step's own info
         acquired = bool(action[0][0])
         assert state is not None
         episode.steps.append(
             Step(
                 cell=tuple(info["cell"]),  # the step's own info, even when the episode ends
-                room=tuple(info["room"]) if "room" in info else None,
+                room=tuple(where["room"]) if "room" in where else None,
                 goal=tuple(info["goal"]),
                 acquired=acquired,
                 option_index=int(state[2][0, 0]) - 1,
                 option=state[1][0].copy() if acquired else None,
-                junction=bool(info.get("junction", False)),
+                junction=bool(where.get("junction", False)),
             )
         )
         episode.reward += float(info.get("task_reward", 0.0))
@@ -94,7 +98,8 @@ def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0,
             episode.success = not info.get("TimeLimit.truncated", False)
             episode.planner_calls = int(info.get("planner_calls", 0))
             episodes.append(episode)
-            episode = new_episode(tuple(vec_env.reset_infos[0]["cell"]))
+            info = vec_env.reset_infos[0]
+            episode = new_episode(tuple(info["cell"]))
     return episodes
 
 

@@ -74,6 +74,22 @@ def test_maze_statistics_count_junctions() -> None:
     assert stats["planner_calls_per_episode"] == len(episode.steps)
 
 
+def test_recorded_steps_describe_where_the_agent_chose() -> None:
+    model = BONN("BonnPolicy", "OracleMaze-v0", acquisition_cost=1.0, low_level=["surroundings"], seed=0)
+    episodes = record_episodes(model, gym.make("OracleMaze-v0", size=3, max_steps=30), n_episodes=4, seed=0)
+    env = OracleMazeEnv(size=3)
+    checked = 0
+    for episode in episodes:
+        assert episode.walls is not None
+        env.walls = episode.walls
+        path = [episode.start] + [s.cell for s in episode.steps]
+        for before, after, step in zip(path, path[1:], episode.steps, strict=False):
+            assert step.junction == env.is_junction(before)  # the cell it chose in, not the next one
+            assert abs(after[0] - before[0]) + abs(after[1] - before[1]) <= 1
+            checked += step.junction != env.is_junction(after)
+    assert checked > 0  # the two readings differ on some steps: the test can tell them apart
+
+
 def test_goal_direction() -> None:
     step = Step(cell=(2, 2), room=(0, 0), goal=(12, 3), acquired=True, option_index=-1, option=None)
     assert goal_direction(step) == "S"

@@ -27,6 +27,19 @@ Rooms3x3-v0:
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
 
+# The settings of Rooms3x3-v0 on a 4 M step budget (benchmarks/README.md: the D-BONN runs).
+Rooms2x2-v0:
+  n_timesteps: !!float 4e6
+  policy: 'BonnPolicy'
+  n_envs: 8
+  acquisition_cost: 1.0
+  cost_warmup: 0.5
+  n_episodes: 32
+  learning_rate: 0.003
+  gamma: 0.99
+  baseline: 'moving_average'
+  policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
+
 # The oracle maze (Section 5.5): x = the surroundings, y = the planner's instruction, which
 # enters the option model as it is (n_y=None); N_x = 10 and N_gru = 5 as in the paper.
 OracleMaze-v0:

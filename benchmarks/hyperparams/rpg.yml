@@ -21,3 +21,14 @@ Rooms3x3-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=32, n_gru=32)"
+
+# The settings of Rooms3x3-v0 on a 4 M step budget.
+Rooms2x2-v0:
+  n_timesteps: !!float 4e6
+  policy: 'GruPolicy'
+  n_envs: 8
+  n_episodes: 32
+  learning_rate: 0.003
+  gamma: 0.99
+  baseline: 'moving_average'
+  policy_kwargs: "dict(n_repr=32, n_gru=32)"
