@@ -71,6 +71,17 @@ def _noisy(env_id: str, epsilon: float) -> gym.Env:
     return ActionNoiseWrapper(gym.make(env_id), epsilon)
 
 
+def step_count(text: str) -> int:
+    """A ``--timesteps`` value: an integer, also written as ``1e6`` the way the YAML files write it."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of steps: {text!r}") from None
+    if not value.is_integer() or value < 1:
+        raise argparse.ArgumentTypeError(f"a number of steps must be a whole number >= 1, got {text!r}")
+    return int(value)
+
+
 def _literal(node: ast.expr) -> Any:
     """A value of an rl-zoo3 ``policy_kwargs`` string: literals, ``dict(...)`` and ``nn.<Module>`` names."""
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
@@ -227,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--acquisition-cost", type=float, help="lambda, the cost of acquiring y (BONN)")
     _add_env_flags(tr)
     tr.add_argument("--n-envs", type=int)
-    tr.add_argument("--timesteps", type=int, help="training steps (default: the hyperparameter file's n_timesteps)")
+    tr.add_argument("--timesteps", type=step_count, help="training steps (default: the hyperparameter file's n_timesteps)")
     tr.add_argument("--seed", type=int)
     tr.add_argument("--tensorboard-log", help="TensorBoard log folder")
     tr.add_argument("--save", help="where to save the trained model (.zip)")
@@ -247,7 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, text in (("table1", "Table 1 with its peers and controls"), ("pareto", 'the Pareto front of Figure "compa"')):
         b = bench.add_parser(name, help=text)
         b.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
-        b.add_argument("--timesteps", type=int, help="override every run's budget")
+        b.add_argument("--timesteps", type=step_count, help="override every run's budget")
         b.add_argument("--tensorboard-log", help="one TensorBoard folder for every run")
         b.add_argument("--out", default=None, help="results folder (default: benchmarks/results)")
     t1 = bench.choices["table1"]

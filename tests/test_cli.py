@@ -13,7 +13,7 @@ from sb3_bonn.cli import load_hyperparams, main, parse_low_level
 def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "bonn.zip"
     main(["train", "--algo", "bonn", "--env", "CartPole-v1", "--acquisition-cost", "0.25", "--low-level", "0", "2",
-          "--n-envs", "2", "--timesteps", "400", "--seed", "0", "--save", str(path), "--eval-episodes", "2",
+          "--n-envs", "2", "--timesteps", "4e2", "--seed", "0", "--save", str(path), "--eval-episodes", "2",
           "--tensorboard-log", str(tmp_path / "tb")])  # fmt: skip
     out = capsys.readouterr().out
     assert "obs_fraction" in out
@@ -21,6 +21,7 @@ def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert model.acquisition_cost == 0.25
     assert model.low_level == [0, 2]
     assert model.n_envs == 2
+    assert model.num_timesteps >= 400
     assert any((tmp_path / "tb").iterdir())
     main(["eval", str(path), "--env", "CartPole-v1", "--episodes", "3", "--json", "--seed", "1"])
     result = json.loads(capsys.readouterr().out.strip())
@@ -47,6 +48,8 @@ def test_rpg_through_the_console_script(tmp_path: Path) -> None:
         (["train", "--algo", "bonn", "--env", "CartPole-v1", "--acquisition-cost", "-1"], ">= 0"),
         (["train", "--algo", "bonn", "--env", "CartPole-v1", "--low-level", "7"], "out of range"),
         (["train", "--algo", "bonn", "--env", "CartPole-v1", "--timesteps", "0"], "timesteps"),
+        (["train", "--algo", "bonn", "--env", "CartPole-v1", "--timesteps", "1.5e2x"], "not a number of steps"),
+        (["benchmark", "pareto", "--timesteps", "2.5"], "whole number"),
         (["eval", "missing.zip", "--env", "CartPole-v1"], "missing.zip"),
     ],
 )
