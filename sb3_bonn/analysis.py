@@ -256,17 +256,29 @@ def plot_tsne(episodes: Sequence[Episode], path: Path, seed: int = 0) -> dict[st
 
 
 def analyze(
-    kind: str, model_path: str | Path, env_id: str, episodes: int = 4, epsilon: float = 0.0,
-    out: str | Path = "analysis", seed: int = 0,
+    kind: str, model_path: str | Path, env_id: str, episodes: int = 200, epsilon: float = 0.0,
+    out: str | Path = "analysis", seed: int = 0, drawn: int = 4,
 ) -> dict[str, Any]:  # fmt: skip
     """
     ``sb3-bonn analyze {trajectories,tsne,maze}``: record episodes of a saved model, draw the
     figure and write the numbers to ``<out>/<kind>.json``.
 
+    :param kind: ``"trajectories"``, ``"tsne"`` or ``"maze"``.
+    :param model_path: a saved BONN model.
+    :param env_id: the environment id.
+    :param episodes: episodes recorded: the numbers (and the t-SNE) are over all of them.
+    :param epsilon: the action noise.
+    :param out: the folder written.
+    :param seed: seed of the recorded episodes.
+    :param drawn: episodes drawn on the trajectory figure (the maze draws one: each has its map).
     :return: the numbers written.
     """
     from sb3_bonn.cli import load_model, make_env_source
 
+    if kind not in ("trajectories", "tsne", "maze"):
+        raise ValueError(f"unknown analysis {kind!r}: choose trajectories, tsne or maze")
+    if drawn < 1:
+        raise ValueError(f"drawn must be >= 1, got {drawn}")
     model = load_model(model_path)
     if not isinstance(model, BONN):
         raise ValueError(f"{model_path} is not a BONN model: only BONN has acquisitions and options to show")
@@ -276,22 +288,18 @@ def analyze(
     numbers: dict[str, Any] = {"model": str(model_path), "env": env_id, "epsilon": epsilon, **option_statistics(recorded)}
     if kind == "tsne":
         numbers["figure"] = plot_tsne(recorded, out / "tsne.png", seed)
-    elif kind in ("trajectories", "maze"):
-        if kind == "maze":
-            if recorded[0].walls is None:
-                raise ValueError(f"{env_id} is not the oracle maze")
-            # Each episode has its own maze: draw the first one on its own map.
-            numbers["figure"] = plot_trajectories(
-                recorded[:1], recorded[0].walls, out / "maze.png", "oracle maze: instruction requests"
-            )
-        else:
-            import gymnasium as gym
-
-            walls = rooms_walls(getattr(gym.make(env_id).unwrapped, "k", 3))
-            numbers["figure"] = plot_trajectories(
-                recorded, walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=rooms_map_cell
-            )
+    elif kind == "maze":
+        if recorded[0].walls is None:
+            raise ValueError(f"{env_id} is not the oracle maze")
+        numbers["figure"] = plot_trajectories(
+            recorded[:1], recorded[0].walls, out / "maze.png", "oracle maze: instruction requests"
+        )
     else:
-        raise ValueError(f"unknown analysis {kind!r}: choose trajectories, tsne or maze")
+        import gymnasium as gym
+
+        walls = rooms_walls(getattr(gym.make(env_id).unwrapped, "k", 3))
+        numbers["figure"] = plot_trajectories(
+            recorded[:drawn], walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=rooms_map_cell
+        )
     (out / f"{kind}.json").write_text(json.dumps(numbers, indent=2, default=float))
     return numbers

@@ -277,7 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("path", help="a BONN model saved by `sb3-bonn train --save`")
     an.add_argument("--env", default=None, help="environment id (default: Rooms3x3-v0, or OracleMaze-v0 for maze)")
     an.add_argument("--epsilon", type=float, default=0.0)
-    an.add_argument("--episodes", type=int, default=None, help="episodes to record (default: 4, 200 for tsne)")
+    an.add_argument("--episodes", type=int, default=200, help="episodes recorded: the numbers are over all of them")
+    an.add_argument("--drawn", type=int, default=4, help="episodes drawn on the trajectories figure (the maze: 1)")
     an.add_argument("--seed", type=int, default=0)
     an.add_argument("--out", default="analysis", help="folder of the PNG and JSON written")
     return parser
@@ -346,9 +347,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             from sb3_bonn.analysis import analyze
 
             env = args.env or ("OracleMaze-v0" if args.kind == "maze" else "Rooms3x3-v0")
-            episodes = args.episodes or (200 if args.kind == "tsne" else 4)
-            numbers = analyze(args.kind, args.path, env, episodes=episodes, epsilon=args.epsilon, out=args.out,
-                              seed=args.seed)  # fmt: skip
+            numbers = analyze(args.kind, args.path, env, episodes=args.episodes, epsilon=args.epsilon, out=args.out,
+                              seed=args.seed, drawn=args.drawn)  # fmt: skip
             print(json.dumps(numbers, indent=2, default=float))
     except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError, gym.error.Error) as error:
         print(f"sb3-bonn: error: {error}", file=sys.stderr)

@@ -118,9 +118,13 @@ def test_analyze_command_writes_figure_and_numbers(tmp_path: Path, capsys: pytes
     model.learn(500)
     path = tmp_path / "dbonn.zip"
     model.save(path)
-    main(["analyze", "trajectories", str(path), "--env", "Rooms2x2-v0", "--episodes", "2", "--out", str(tmp_path)])
+    main(["analyze", "trajectories", str(path), "--env", "Rooms2x2-v0", "--episodes", "3", "--drawn", "2",
+          "--out", str(tmp_path)])  # fmt: skip
     numbers = json.loads((tmp_path / "trajectories.json").read_text())
-    assert numbers["figure"]["marked_points"] == numbers["acquisitions"]
+    # The numbers are over the 3 episodes recorded, the figure marks the acquisitions of the first 2.
+    again = record_episodes(BONN.load(path), "Rooms2x2-v0", n_episodes=3, seed=0)
+    assert numbers["acquisitions"] == sum(s.acquired for e in again for s in e.steps)
+    assert numbers["figure"] == {"episodes": 2, "marked_points": sum(s.acquired for e in again[:2] for s in e.steps)}
     assert (tmp_path / "trajectories.png").exists()
     main(["analyze", "tsne", str(path), "--env", "Rooms2x2-v0", "--episodes", "6", "--out", str(tmp_path)])
     tsne = json.loads((tmp_path / "tsne.json").read_text())
