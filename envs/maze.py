@@ -76,6 +76,24 @@ def plan(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> in
     return next_action(bfs_distances(walls, goal), start)
 
 
+CELL_KINDS = ("junction", "corridor", "bend", "dead end")
+
+
+def cell_kind(walls: np.ndarray, cell: tuple[int, int]) -> str:
+    """
+    What a free cell is to an agent that walks it: a ``"junction"`` (3 or more open neighbours,
+    where a way must be chosen), a ``"corridor"`` (two opposite ones), a ``"bend"`` (two at a
+    right angle) or a ``"dead end"`` (one).
+    """
+    r, c = cell
+    open_moves = [a for a, (dr, dc) in enumerate(MOVES) if not walls[r + dr, c + dc]]
+    if len(open_moves) >= 3:
+        return "junction"
+    if len(open_moves) == 1:
+        return "dead end"
+    return "corridor" if set(open_moves) in ({0, 1}, {2, 3}) else "bend"  # up/down or left/right
+
+
 class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     """
     ## Description
@@ -140,8 +158,7 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
     def is_junction(self, cell: tuple[int, int]) -> bool:
         """A free cell with 3 or more open neighbours."""
-        r, c = cell
-        return sum(not self.walls[r + dr, c + dc] for dr, dc in MOVES) >= 3
+        return cell_kind(self.walls, cell) == "junction"
 
     def _obs(self) -> dict[str, np.ndarray]:
         r, c = self.cell

@@ -109,16 +109,30 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
     next, or to the episode's end), acquisitions per room entered (the start room counts as
     entered at the first step), and for the maze the share of acquisitions made at junctions
     (cells with 3 or more open neighbours), the success rate and the planner calls per episode.
+
+    In the maze each step is also told by the cell the agent chose in: the first step of the
+    episode (``start``), then junctions, corridors, bends and dead ends
+    (:func:`sb3_bonn_envs.maze.cell_kind`); ``request_rate_<kind>`` is the share of those steps
+    with a request, ``share_of_requests_<kind>`` the share of all requests made there.
     """
+    from sb3_bonn_envs.maze import CELL_KINDS, cell_kind
+
     lengths, acquisitions, entries = [], 0, 0
     at_junction, junction_steps, n_steps = 0, 0, 0
+    kinds = ("start", *CELL_KINDS)
+    kind_steps, kind_requests = dict.fromkeys(kinds, 0), dict.fromkeys(kinds, 0)
     for episode in episodes:
-        since, previous_room = None, None
-        for step in episode.steps:
+        since, previous_room, here = None, None, episode.start
+        for t, step in enumerate(episode.steps):
             n_steps += 1
             if step.room is not None and step.room != previous_room:
                 entries += 1
             previous_room = step.room
+            if episode.walls is not None:
+                kind = "start" if t == 0 else cell_kind(episode.walls, here)
+                kind_steps[kind] += 1
+                kind_requests[kind] += step.acquired
+            here = step.cell
             if step.acquired:
                 acquisitions += 1
                 at_junction += step.junction
@@ -145,6 +159,10 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
         stats["share_of_acquisitions_at_junctions"] = at_junction / acquisitions if acquisitions else float("nan")
         stats["share_of_steps_at_junctions"] = junction_steps / n_steps
         stats["planner_calls_per_episode"] = float(np.mean([e.planner_calls for e in episodes]))
+        for kind in kinds if any(e.walls is not None for e in episodes) else ():
+            name = kind.replace(" ", "_")
+            stats[f"request_rate_{name}"] = kind_requests[kind] / kind_steps[kind] if kind_steps[kind] else float("nan")
+            stats[f"share_of_requests_{name}"] = kind_requests[kind] / acquisitions if acquisitions else float("nan")
     return stats
 
 
@@ -301,5 +319,6 @@ def analyze(
         numbers["figure"] = plot_trajectories(
             recorded[:drawn], walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=rooms_map_cell
         )
-    (out / f"{kind}.json").write_text(json.dumps(numbers, indent=2, default=float))
+    strict = {k: None if isinstance(v, float) and np.isnan(v) else v for k, v in numbers.items()}  # NaN is not JSON
+    (out / f"{kind}.json").write_text(json.dumps(strict, indent=2, default=float))
     return numbers

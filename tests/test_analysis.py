@@ -17,7 +17,8 @@ from sb3_bonn.analysis import (
     rooms_walls,
 )
 from sb3_bonn.cli import main
-from sb3_bonn_envs import OracleMazeEnv, RoomsEnv
+from sb3_bonn_envs import OracleMazeEnv, RoomsEnv, maze_request_limit
+from sb3_bonn_envs.maze import cell_kind
 
 RIGHT, DOWN = 3, 1
 
@@ -56,22 +57,33 @@ def test_room_entry_policy_takes_one_acquisition_per_room() -> None:
     assert option_statistics([twice])["acquisitions_per_room_entered"] == pytest.approx(4 / 3)
 
 
-def test_maze_statistics_count_junctions() -> None:
-    env = OracleMazeEnv(size=5)
-    obs, info = env.reset(seed=2)
-    episode, done = Episode(start=info["cell"]), False
-    while not done:
-        junction = info["junction"]
-        obs, _reward, terminated, truncated, info = env.step(int(np.argmax(obs["instruction"])))
-        episode.steps.append(Step(cell=info["cell"], room=None, goal=env.goal, acquired=junction,
-                                  option_index=-1, option=None, junction=junction))  # fmt: skip
-        done = terminated or truncated
-    episode.success, episode.planner_calls = terminated, info["planner_calls"]
-    stats = option_statistics([episode])
-    if stats["acquisitions"]:
-        assert stats["share_of_acquisitions_at_junctions"] == 1.0
+def test_maze_statistics_of_the_minimal_asker() -> None:
+    # Ask at the start unless it is a dead end, then at every junction: the agent of
+    # maze_request_limit, played step by step here and counted by option_statistics.
+    env, episodes = OracleMazeEnv(size=5), []
+    for seed in range(20):
+        obs, info = env.reset(seed=seed)
+        episode, done = Episode(start=info["cell"], walls=env.walls.copy()), False
+        ask = cell_kind(env.walls, env.cell) != "dead end"
+        while not done:
+            where = info
+            obs, _reward, terminated, truncated, info = env.step(int(np.argmax(obs["instruction"])))
+            episode.steps.append(Step(cell=info["cell"], room=None, goal=env.goal, acquired=ask,
+                                      option_index=-1, option=None, junction=where["junction"]))  # fmt: skip
+            ask, done = info["junction"], terminated or truncated
+        episode.success, episode.planner_calls = terminated, info["planner_calls"]
+        episodes.append(episode)
+    stats = option_statistics(episodes)
+    limit = maze_request_limit(size=5, episodes=20, seed=0)
+    assert stats["obs_fraction"] == pytest.approx(limit["requests_per_step"])
+    assert stats["share_of_acquisitions_at_junctions"] == pytest.approx(limit["share_at_junctions"])
+    assert stats["request_rate_junction"] == 1.0
+    assert stats["request_rate_corridor"] == stats["request_rate_bend"] == 0.0
+    assert np.isnan(stats["request_rate_dead_end"])  # a shortest path leaves a dead end only at its start
+    n_starts = sum(cell_kind(e.walls, e.start) != "dead end" for e in episodes)
+    assert stats["share_of_requests_start"] == pytest.approx(n_starts / stats["acquisitions"])
     assert stats["success_rate"] == 1.0
-    assert stats["planner_calls_per_episode"] == len(episode.steps)
+    assert stats["planner_calls_per_episode"] == pytest.approx(np.mean([len(e.steps) for e in episodes]))
 
 
 def test_recorded_steps_describe_where_the_agent_chose() -> None:
