@@ -108,7 +108,9 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
     The numbers behind the figures: mean option length (steps from one acquisition to the
     next, or to the episode's end), acquisitions per room entered (the start room counts as
     entered at the first step), and for the maze the share of acquisitions made at junctions
-    (cells with 3 or more open neighbours), the success rate and the planner calls per episode.
+    (cells with 3 or more open neighbours), the success rate and the planner calls per episode
+    (the environment plans at every step, since the wrapper hides ``y`` rather than skipping it:
+    the acquisitions per episode are the calls an agent-driven planner would make).
 
     In the maze each step is also told by the cell the agent chose in: the first step of the
     episode (``start``), then junctions, corridors, bends and dead ends
@@ -149,6 +151,7 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
         "steps": float(n_steps),
         "acquisitions": float(acquisitions),
         "obs_fraction": acquisitions / max(n_steps, 1),
+        "acquisitions_per_episode": acquisitions / max(len(episodes), 1),
         "mean_option_length": float(np.mean(lengths)) if lengths else float("nan"),
         "reward_mean": float(np.mean([e.reward for e in episodes])),
         "success_rate": float(np.mean([e.success for e in episodes])),

@@ -84,6 +84,7 @@ def test_maze_statistics_of_the_minimal_asker() -> None:
     assert stats["share_of_requests_start"] == pytest.approx(n_starts / stats["acquisitions"])
     assert stats["success_rate"] == 1.0
     assert stats["planner_calls_per_episode"] == pytest.approx(np.mean([len(e.steps) for e in episodes]))
+    assert stats["acquisitions_per_episode"] == stats["acquisitions"] / 20
 
 
 def test_recorded_steps_describe_where_the_agent_chose() -> None:
