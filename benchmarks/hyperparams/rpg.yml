@@ -32,3 +32,15 @@ Rooms2x2-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=32, n_gru=32)"
+
+# Measured on seed 0 (benchmarks/README.md): 189.8 on 100 episodes after 4 M steps (paper
+# 227.3); a rate decaying from 0.005 over 8 M steps gave 115.9.
+LunarLander-v3:
+  n_timesteps: !!float 4e6
+  policy: 'GruPolicy'
+  n_envs: 8
+  n_episodes: 32
+  learning_rate: 0.003
+  gamma: 0.99
+  baseline: 'moving_average'
+  policy_kwargs: "dict(n_repr=32, n_gru=32)"
