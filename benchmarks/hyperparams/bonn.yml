@@ -54,3 +54,17 @@ OracleMaze-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=10, n_y=None, n_gru=5, option_model='gru')"
+
+# Measured on seed 0, lambda 0.5, blind (benchmarks/README.md): 251.8 at 22% obs after 8 M steps
+# (paper: 221.2 at 16%). The feed-forward option model, as the paper uses here.
+LunarLander-v3:
+  n_timesteps: !!float 8e6
+  policy: 'BonnPolicy'
+  n_envs: 8
+  acquisition_cost: 0.5
+  cost_warmup: 0.5
+  n_episodes: 32
+  learning_rate: lin_0.005
+  gamma: 0.99
+  baseline: 'moving_average'
+  policy_kwargs: "dict(n_x=5, n_y=32, n_gru=32, option_model='linear')"
