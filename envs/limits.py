@@ -14,8 +14,8 @@ from functools import cache
 
 import numpy as np
 
-from sb3_bonn_envs.maze import OracleMazeEnv, next_action
-from sb3_bonn_envs.rooms import DOOR, GOAL_REWARD, MOVES, ROOM, STEP_REWARD, RoomsEnv
+from sb3_bonn_envs.maze import OracleMazeEnv, cell_kind, next_action
+from sb3_bonn_envs.rooms import DOOR, GOAL_REWARD, ROOM, STEP_REWARD, RoomsEnv
 
 HORIZON = 300
 
@@ -135,10 +135,10 @@ def maze_request_limit(size: int = 5, episodes: int = 2000, seed: int = 0) -> di
     requests, at_junctions, steps = 0, 0, 0
     for episode in range(episodes):
         env.reset(seed=seed + episode)
-        ways_out = sum(not env.walls[env.cell[0] + dr, env.cell[1] + dc] for dr, dc in MOVES)
-        if ways_out >= 2:
+        start = cell_kind(env.walls, env.cell)
+        if start != "dead end":
             requests += 1
-            at_junctions += ways_out >= 3
+            at_junctions += start == "junction"
         terminated = False
         while not terminated:
             _, _, terminated, _, info = env.step(next_action(env.distances, env.cell))

@@ -15,6 +15,7 @@ import torch as th
 
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EnvSource
+from sb3_bonn_envs.maze import CELL_KINDS, cell_kind
 
 
 @dataclass
@@ -117,8 +118,6 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
     (:func:`sb3_bonn_envs.maze.cell_kind`); ``request_rate_<kind>`` is the share of those steps
     with a request, ``share_of_requests_<kind>`` the share of all requests made there.
     """
-    from sb3_bonn_envs.maze import CELL_KINDS, cell_kind
-
     lengths, acquisitions, entries = [], 0, 0
     at_junction, junction_steps, n_steps = 0, 0, 0
     kinds = ("start", *CELL_KINDS)

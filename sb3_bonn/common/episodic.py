@@ -40,12 +40,11 @@ def vectorize(
     """
     if isinstance(env, VecEnv):
         return env
-    if isinstance(env, str):
-        # make_vec_env asks for rgb_array rendering by default; training never renders, and an
-        # unrendered LunarLander keeps every engine particle alive, slowing its physics ~10x.
-        return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=wrapper_class, env_kwargs={"render_mode": None})
-    if callable(env) and not isinstance(env, gym.Env):
-        return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=wrapper_class)
+    if isinstance(env, str) or (callable(env) and not isinstance(env, gym.Env)):
+        # make_vec_env asks an id for rgb_array rendering by default; training never renders, and
+        # an unrendered LunarLander keeps every engine particle alive, slowing its physics ~10x.
+        env_kwargs = {"render_mode": None} if isinstance(env, str) else None
+        return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=wrapper_class, env_kwargs=env_kwargs)
     vec_env = BaseAlgorithm._wrap_env(wrapper_class(env) if wrapper_class else env, verbose)
     if seed is not None:
         vec_env.seed(seed)
