@@ -195,6 +195,31 @@ def test_cost_warmup_scales_lambda() -> None:
     assert model.current_acquisition_cost() == pytest.approx(0.25)
     model._current_progress_remaining = 0.2
     assert model.current_acquisition_cost() == pytest.approx(0.5)
+    delayed = make("bonn", cost_delay=0.2, cost_warmup=0.4)
+    for remaining, cost in [(1.0, 0.0), (0.85, 0.0), (0.6, 0.25), (0.3, 0.5), (0.0, 0.5)]:
+        delayed._current_progress_remaining = remaining
+        assert delayed.current_acquisition_cost() == pytest.approx(cost)
+    delayed.cost_warmup = 0.0  # a delay alone: free, then the full cost at once
+    delayed._current_progress_remaining = 0.79
+    assert delayed.current_acquisition_cost() == 0.5
+
+
+def test_gate_entropy_bonus_is_the_bernoulli_entropy_of_sigma() -> None:
+    model = make("bonn", n_episodes=4, seed=1, gate_ent_coef=0.3)
+    collect(model)
+    batch = model.rollout_buffer.get()
+    mask = batch.mask.float()
+    # Against a hand Bernoulli entropy: the gate's logit from the acquisition network pushed to a
+    # constant, so p is known on every step.
+    th.nn.init.zeros_(model.policy.acquisition_net.weight)
+    th.nn.init.constant_(model.policy.acquisition_net.bias, 1.0)
+    evaluation = model.policy.evaluate_episodes(batch.observations, batch.actions)
+    p = 1 / (1 + np.exp(-1.0))
+    by_hand = -(p * np.log(p) + (1 - p) * np.log(1 - p))
+    bonus = model._extra_bonus(evaluation, mask, mask.sum())
+    assert float(bonus.detach()) == pytest.approx(0.3 * by_hand, rel=1e-5)
+    assert (evaluation.entropy[batch.mask] > evaluation.gate_entropy[batch.mask]).all()  # the actions' part too
+    assert make("bonn", n_episodes=4)._extra_bonus(evaluation, mask, mask.sum()) == 0.0
 
 
 def test_evaluate_counts_acquisitions_and_task_reward() -> None:
@@ -244,6 +269,8 @@ def test_wrapped_environments_are_used_as_they_are() -> None:
         (lambda: BONN("BonnPolicy", "CartPole-v1", n_episodes=0), ValueError, "n_episodes"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", baseline="critic"), ValueError, "baseline"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", cost_warmup=2.0), ValueError, "cost_warmup"),
+        (lambda: BONN("BonnPolicy", "CartPole-v1", cost_delay=0.6, cost_warmup=0.6), ValueError, "cost_delay"),
+        (lambda: BONN("BonnPolicy", "CartPole-v1", gate_ent_coef=-1.0), ValueError, "gate_ent_coef"),
         (lambda: RPG("GruPolicy", "CartPole-v1", gamma=1.5), ValueError, "gamma"),
     ],
 )

@@ -6,6 +6,7 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+import torch as th
 from stable_baselines3.common.env_util import is_wrapped
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import VecEnv
@@ -13,7 +14,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 from sb3_bonn.common.buffers import EpisodeBatch
 from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient
-from sb3_bonn.common.policies import EpisodicRecurrentPolicy
+from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
 from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel
 
 DEFAULT_ACQUISITION_COST = 0.5
@@ -40,6 +41,13 @@ class BONN(EpisodicPolicyGradient):
     :param cost_warmup: fraction of the training during which lambda rises linearly from 0 to
         ``acquisition_cost`` in the training reward (the authors' optional warm-up; 0: none).
         The rewards logged and evaluated are unaffected.
+    :param cost_delay: fraction of the training, before the warm-up, during which lambda is 0
+        in the training reward (acquisitions free while the option code forms; 0: none). Not in
+        the paper.
+    :param gate_ent_coef: weight of a bonus on the entropy of the acquisition decision alone, on
+        top of ``ent_coef`` (which rewards the entropy of every choice). Not in the paper: it keeps
+        the gate trying not to acquire where it has become sure it must, so that the actor learns
+        those steps without ``y``.
     :param kwargs: the keywords of
         :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient` (``learning_rate``,
         ``n_episodes``, ``baseline``, ``n_envs``, ``seed``, ``policy_kwargs``, ...).
@@ -58,15 +66,24 @@ class BONN(EpisodicPolicyGradient):
         acquisition_cost: float | None = None,
         low_level: LowLevel = None,
         cost_warmup: float = 0.0,
+        cost_delay: float = 0.0,
+        gate_ent_coef: float = 0.0,
         **kwargs: Any,
     ) -> None:
         if acquisition_cost is not None and acquisition_cost < 0:
             raise ValueError(f"acquisition_cost must be >= 0, got {acquisition_cost}")
-        if not 0.0 <= cost_warmup <= 1.0:
-            raise ValueError(f"cost_warmup is a fraction of the training, in [0, 1]; got {cost_warmup}")
+        for name, fraction in (("cost_warmup", cost_warmup), ("cost_delay", cost_delay)):
+            if not 0.0 <= fraction <= 1.0:
+                raise ValueError(f"{name} is a fraction of the training, in [0, 1]; got {fraction}")
+        if cost_delay + cost_warmup > 1.0:
+            raise ValueError(f"cost_delay + cost_warmup must be <= 1 (the whole training); got {cost_delay} + {cost_warmup}")
+        if gate_ent_coef < 0:
+            raise ValueError(f"gate_ent_coef must be >= 0, got {gate_ent_coef}")
         self.acquisition_cost = acquisition_cost
         self.low_level = None if low_level is None else list(low_level)
         self.cost_warmup = cost_warmup
+        self.cost_delay = cost_delay
+        self.gate_ent_coef = gate_ent_coef
         if isinstance(env, (gym.Env, VecEnv)):
             self._adopt_wrapper_settings(env)
         if self.acquisition_cost is None:
@@ -109,12 +126,22 @@ class BONN(EpisodicPolicyGradient):
         return AcquisitionWrapper(env, self.acquisition_cost, self.low_level)
 
     def current_acquisition_cost(self) -> float:
-        """The lambda of the training reward now, with the warm-up applied."""
+        """The lambda of the training reward now, with the delay and the warm-up applied."""
         assert self.acquisition_cost is not None
+        progress = 1.0 - self._current_progress_remaining - self.cost_delay
+        if progress < 0.0:
+            return 0.0
         if self.cost_warmup <= 0.0:
             return self.acquisition_cost
-        progress = 1.0 - self._current_progress_remaining
         return self.acquisition_cost * min(1.0, progress / self.cost_warmup)
+
+    def _extra_bonus(self, evaluation: EpisodeEvaluation, mask: th.Tensor, n_steps: th.Tensor) -> th.Tensor | float:
+        """``gate_ent_coef`` times the mean entropy of ``sigma_t`` over the batch's steps."""
+        if self.gate_ent_coef == 0.0 or evaluation.gate_entropy is None:
+            return 0.0
+        gate_entropy = (evaluation.gate_entropy * mask).sum() / n_steps
+        self.logger.record("train/gate_entropy", gate_entropy.item())
+        return self.gate_ent_coef * gate_entropy
 
     def _training_rewards(self, batch: EpisodeBatch) -> np.ndarray:
         """``r - lambda_now * sigma``: the environment charged the full lambda, the warm-up gives part back."""

@@ -282,7 +282,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         # The critic reads the recurrent state without shaping it: returns are large next to the
         # log-probabilities, and a shared gradient would let the value loss drive the policy.
         values = self.value_net(decision_in.detach()).squeeze(-1)
-        return EpisodeEvaluation(log_p, entropy, values)
+        return EpisodeEvaluation(log_p, entropy, values, gate_entropy=ent_sigma)
 
 
 class DiscreteBonnPolicy(BonnPolicy):

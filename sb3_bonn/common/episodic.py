@@ -20,7 +20,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
-from sb3_bonn.common.policies import EpisodicRecurrentPolicy
+from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
 
 Baseline = Literal["moving_average", "value", "none"]
 EnvSource = GymEnv | str | Callable[[], gym.Env]
@@ -285,7 +285,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         n_steps = mask.sum()
         policy_loss = -(evaluation.log_prob * advantages * mask).sum() / n_steps
         entropy = (evaluation.entropy * mask).sum() / n_steps
-        loss = policy_loss - self.ent_coef * entropy
+        loss = policy_loss - self.ent_coef * entropy - self._extra_bonus(evaluation, mask, n_steps)
         if self.baseline == "value":
             returns_t = th.as_tensor(returns, dtype=th.float32, device=self.device)
             value_loss = (((returns_t - evaluation.values) ** 2) * mask).sum() / n_steps
@@ -310,6 +310,15 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         self.logger.record("train/episodes", len(batch.lengths))
         for key, value in self.policy.batch_statistics(batch.actions.cpu().numpy(), mask_np).items():
             self.logger.record(key, value)
+
+    def _extra_bonus(self, evaluation: EpisodeEvaluation, mask: th.Tensor, n_steps: th.Tensor) -> th.Tensor | float:
+        """A bonus a subclass adds to the objective beside the entropy bonus (none here).
+
+        :param evaluation: the policy's evaluation of the batch.
+        :param mask: ``(T, B)``, 1 on the steps of recorded episodes.
+        :param n_steps: the number of those steps.
+        """
+        return 0.0
 
     def dump_logs(self, iteration: int = 0) -> None:
         """Write the SB3 statistics and the acquisition statistics of the last episodes."""

@@ -25,11 +25,14 @@ class EpisodeEvaluation(NamedTuple):
     :param entropy: entropy of the policy's choices at each step.
     :param values: the learned value baseline at each step (an A2C-style critic on the
         recurrent state); it must not depend on the action of its own step.
+    :param gate_entropy: for a policy with an acquisition gate, the entropy of ``sigma_t`` alone
+        (part of ``entropy``), which BONN's ``gate_ent_coef`` rewards on its own; ``None`` otherwise.
     """
 
     log_prob: th.Tensor
     entropy: th.Tensor
     values: th.Tensor
+    gate_entropy: th.Tensor | None = None
 
 
 class EpisodicRecurrentPolicy(BasePolicy):
