@@ -108,15 +108,35 @@ def _policy_kwargs(value: Any) -> dict[str, Any]:
     return literal
 
 
-def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
+VARIANT_KEYS = ("epsilon", "acquisition_cost", "low_level")  # what a ``variants`` entry's ``when`` may test
+
+
+def load_hyperparams(
+    algo: str,
+    env_id: str,
+    path: str | Path | None = None,
+    epsilon: float = 0.0,
+    acquisition_cost: float | None = None,
+    low_level: list[int] | list[str] | None = None,
+) -> dict[str, Any]:
     """
     The hyperparameters of ``algo`` on ``env_id`` from an rl-zoo3 style YAML file keyed by env id.
+
+    An entry may hold ``variants``: a list of mappings, each with a ``when`` (values of
+    ``epsilon``, ``acquisition_cost`` and ``low_level``, all of which must match) and the keywords
+    that replace the entry's for that setting, in order (``policy_kwargs`` merged). They hold the
+    settings that one row of Table 1 needs and the others do not, such as a warm-up of lambda.
 
     :param algo: ``"bonn"`` or ``"rpg"``.
     :param env_id: the environment id.
     :param path: a YAML file, or a folder holding ``<algo>.yml`` (default: ``benchmarks/hyperparams``).
+    :param epsilon: the action noise of the run, matched against ``when``.
+    :param acquisition_cost: lambda of the run (``None``: the entry's own), matched against ``when``.
+    :param low_level: what goes to ``x`` in the run (``None``: the entry's own, blind if none),
+        matched against ``when``.
     :return: constructor keywords, plus ``n_timesteps`` and ``policy`` when the file sets them;
         empty when the file has no entry for the environment.
+    :raises ValueError: for a variant without ``when`` or testing another key.
     """
     path = Path(path) if path is not None else HYPERPARAMS_DIR
     if path.is_dir():
@@ -125,12 +145,34 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
         return {}
     entries = yaml.safe_load(path.read_text()) or {}
     params = dict(entries.get(env_id) or {})
+    variants = params.pop("variants", None) or []
+    setting = {
+        "epsilon": float(epsilon),
+        "acquisition_cost": acquisition_cost if acquisition_cost is not None else params.get("acquisition_cost"),
+        "low_level": low_level if low_level is not None else params.get("low_level"),
+    }
     if "policy_kwargs" in params:
         params["policy_kwargs"] = _policy_kwargs(params["policy_kwargs"])
+    for variant in variants:
+        variant = dict(variant)
+        when = variant.pop("when", None)
+        if not isinstance(when, dict) or not set(when) <= set(VARIANT_KEYS):
+            raise ValueError(f"{path}: each variant of {env_id} needs a 'when' mapping of {VARIANT_KEYS}, got {when!r}")
+        if all(_same_setting(setting[k], v) for k, v in when.items()):
+            if "policy_kwargs" in variant:
+                variant["policy_kwargs"] = {**params.get("policy_kwargs", {}), **_policy_kwargs(variant["policy_kwargs"])}
+            params.update(variant)
     for key in SCHEDULED:
         if key in params:
             params[key] = parse_schedule(params[key])
     return params
+
+
+def _same_setting(value: Any, wanted: Any) -> bool:
+    """Whether a run's setting is the one a variant asks for (numbers compared as floats)."""
+    if isinstance(wanted, (int, float)) and not isinstance(wanted, bool):
+        return value is not None and float(value) == float(wanted)
+    return value == wanted
 
 
 def parse_schedule(rate: float | str) -> float | LinearSchedule:
@@ -178,7 +220,8 @@ def train(
     """
     if algo not in ALGOS:
         raise ValueError(f"unknown algorithm {algo!r}: choose from {sorted(ALGOS)}")
-    params = load_hyperparams(algo, env_id, hyperparams)
+    setting = {"epsilon": epsilon, "acquisition_cost": acquisition_cost, "low_level": low_level}
+    params = load_hyperparams(algo, env_id, hyperparams, **setting)
     n_timesteps = int(timesteps if timesteps is not None else params.pop("n_timesteps", DEFAULT_TIMESTEPS))
     params.pop("n_timesteps", None)
     policy = params.pop("policy", DEFAULT_POLICY[algo])

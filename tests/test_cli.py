@@ -83,6 +83,24 @@ def test_hyperparams_in_rl_zoo_format(tmp_path: Path) -> None:
     assert parse_low_level(None) is None
 
 
+def test_hyperparams_variants_apply_to_their_setting_only(tmp_path: Path) -> None:
+    (tmp_path / "bonn.yml").write_text(
+        'CartPole-v1:\n  n_timesteps: 100\n  acquisition_cost: 0.5\n  policy_kwargs: "dict(n_gru=7, n_x=3)"\n'
+        "  variants:\n"
+        "    - when: {epsilon: 0.25, acquisition_cost: 1}\n      n_timesteps: 300\n      cost_warmup: 0.5\n"
+        '    - when: {low_level: [position]}\n      policy_kwargs: "dict(n_gru=9)"\n'
+    )
+    assert load_hyperparams("bonn", "CartPole-v1", tmp_path) == {
+        "n_timesteps": 100, "acquisition_cost": 0.5, "policy_kwargs": {"n_gru": 7, "n_x": 3}}  # fmt: skip
+    assert load_hyperparams("bonn", "CartPole-v1", tmp_path, epsilon=0.25)["n_timesteps"] == 100  # the file's lambda is 0.5
+    noisy = load_hyperparams("bonn", "CartPole-v1", tmp_path, epsilon=0.25, acquisition_cost=1.0)
+    assert (noisy["n_timesteps"], noisy["cost_warmup"]) == (300, 0.5)
+    assert load_hyperparams("bonn", "CartPole-v1", tmp_path, low_level=["position"])["policy_kwargs"] == {"n_gru": 9, "n_x": 3}
+    (tmp_path / "rpg.yml").write_text("CartPole-v1:\n  variants:\n    - when: {seed: 1}\n      n_envs: 2\n")
+    with pytest.raises(ValueError, match="'when' mapping"):
+        load_hyperparams("rpg", "CartPole-v1", tmp_path)
+
+
 def test_shipped_hyperparams_cover_cartpole() -> None:
     for algo in ("bonn", "rpg"):
         params = load_hyperparams(algo, "CartPole-v0")

@@ -12,6 +12,12 @@ CartPole-v0:
   baseline: 'moving_average'
   max_grad_norm: 1.0
   policy_kwargs: "dict(n_x=5, n_y=5, n_gru=5, option_model='gru')"
+  # Settings for one setting of the runs (benchmarks/README.md): at epsilon 0.25 and lambda 1 the
+  # acquisitions die before they are useful unless lambda is warmed up (162.2 at 19% obs, seed 0).
+  variants:
+    - when: {epsilon: 0.25, acquisition_cost: 1.0}
+      n_timesteps: !!float 4.5e6
+      cost_warmup: 0.5
 
 # Measured on seed 0, lambda 1, blind (benchmarks/README.md): -7.72 at 34% obs after 10 M steps
 # (paper: -7.4 at 36%). The 5-seed Table 1 runs are still to come.

@@ -21,6 +21,10 @@ Rooms3x3-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=32, n_gru=32)"
+  # With epsilon 0.25 the constant rate is unstable (train -174 at 8 M); decaying it: -33.8.
+  variants:
+    - when: {epsilon: 0.25}
+      learning_rate: lin_0.003
 
 # The settings of Rooms3x3-v0 on a 4 M step budget.
 Rooms2x2-v0:
