@@ -272,7 +272,38 @@ def plot_tsne(episodes: Sequence[Episode], path: Path, seed: int = 0) -> dict[st
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
-    return {"points": len(vectors), "labels": {lab: labels.count(lab) for lab in sorted(set(labels))}}
+    counts = {lab: labels.count(lab) for lab in sorted(set(labels))}
+    return {
+        "points": len(vectors),
+        "labels": counts,
+        # How well the option vector, not its 2-D picture, tells where the goal is, against the
+        # share of the commonest direction (what a vector that says nothing would score).
+        "goal_direction_knn_accuracy": knn_accuracy(np.array(vectors), labels),
+        "goal_direction_majority_share": max(counts.values()) / len(labels),
+    }
+
+
+def knn_accuracy(vectors: np.ndarray, labels: Sequence[str], k: int = 5) -> float:
+    """
+    Leave-one-out accuracy of a ``k``-nearest-neighbour vote (Euclidean) that predicts each
+    point's label from the others'; a tie goes to the label of the nearest of the tied.
+
+    :param vectors: ``(n, d)`` points.
+    :param labels: the ``n`` labels.
+    :param k: neighbours that vote.
+    """
+    n = len(labels)
+    if n < 2 or len(vectors) != n:
+        raise ValueError(f"knn_accuracy needs as many labels as points, at least 2; got {len(vectors)} and {n}")
+    distances = ((vectors[:, None, :] - vectors[None, :, :]) ** 2).sum(-1)
+    np.fill_diagonal(distances, np.inf)
+    neighbours = np.argsort(distances, axis=1, kind="stable")[:, : min(k, n - 1)]
+    right = 0
+    for i, row in enumerate(neighbours):
+        votes = [labels[j] for j in row]
+        top = max(votes.count(v) for v in votes)
+        right += next(v for v in votes if votes.count(v) == top) == labels[i]
+    return right / n
 
 
 def analyze(

@@ -10,6 +10,7 @@ from sb3_bonn.analysis import (
     Episode,
     Step,
     goal_direction,
+    knn_accuracy,
     option_statistics,
     plot_trajectories,
     record_episodes,
@@ -142,4 +143,20 @@ def test_analyze_command_writes_figure_and_numbers(tmp_path: Path, capsys: pytes
     main(["analyze", "tsne", str(path), "--env", "Rooms2x2-v0", "--episodes", "6", "--out", str(tmp_path)])
     tsne = json.loads((tmp_path / "tsne.json").read_text())
     assert tsne["figure"]["points"] == tsne["acquisitions"]
+    assert tsne["figure"]["goal_direction_majority_share"] == max(tsne["figure"]["labels"].values()) / tsne["acquisitions"]
     capsys.readouterr()
+
+
+def test_knn_accuracy_by_hand() -> None:
+    # Two tight clusters, one label each: every point's neighbours share its label.
+    clusters = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1], [5.0, 5.0], [5.1, 5.0], [5.0, 5.1]])
+    assert knn_accuracy(clusters, ["a", "a", "a", "b", "b", "b"], k=2) == 1.0
+    # On a line 0, 1, 2, 10 labelled a, a, b, b with k = 1: 0 -> 1 (a, right), 1 -> 0 or 2 (the
+    # stable sort takes 0: a, right), 2 -> 1 (a, wrong), 10 -> 2 (b, right).
+    line = np.array([[0.0], [1.0], [2.0], [10.0]])
+    assert knn_accuracy(line, ["a", "a", "b", "b"], k=1) == 0.75
+    # k = 3: every point hears the three others, two of the other label for 0 and 1 (b, b), and
+    # for 2 and 10 (a, a): all wrong.
+    assert knn_accuracy(line, ["a", "a", "b", "b"], k=3) == 0.0
+    with pytest.raises(ValueError, match="as many labels"):
+        knn_accuracy(line, ["a"], k=1)
