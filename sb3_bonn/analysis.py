@@ -33,6 +33,7 @@ class Step:
     option_index: int  # D-BONN's current option (-1: none yet, or continuous options)
     option: np.ndarray | None  # the option vector computed at this step, where acquired
     junction: bool = False
+    alone_right: float | None = None  # maze: P(the planner's action) had the actor not asked at this step
 
 
 @dataclass
@@ -76,6 +77,11 @@ def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0,
 
     episode = new_episode(tuple(info["cell"]))
     while len(episodes) < n_episodes:
+        alone_right = None
+        if has_maze:  # y is the planner's instruction: how likely the actor is to do as told without it
+            before = model.policy.initial_state(1) if state is None or start[0] else tuple(map(th.as_tensor, state))
+            probs = model.policy.action_probs_without_y({k: th.as_tensor(v) for k, v in obs.items()}, before)
+            alone_right = float(probs[0, int(np.argmax(obs["y"][0]))])
         action, state = model.predict(obs, state=state, episode_start=start, deterministic=deterministic)
         obs, _, dones, infos = vec_env.step(action)
         where, info = info, infos[0]  # where the agent chose, and the step's own info
@@ -90,6 +96,7 @@ def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0,
                 option_index=int(state[2][0, 0]) - 1,
                 option=state[1][0].copy() if acquired else None,
                 junction=bool(where.get("junction", False)),
+                alone_right=alone_right,
             )
         )
         episode.reward += float(info.get("task_reward", 0.0))
@@ -116,12 +123,16 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
     In the maze each step is also told by the cell the agent chose in: the first step of the
     episode (``start``), then junctions, corridors, bends and dead ends
     (:func:`sb3_bonn_envs.maze.cell_kind`); ``request_rate_<kind>`` is the share of those steps
-    with a request, ``share_of_requests_<kind>`` the share of all requests made there.
+    with a request, ``share_of_requests_<kind>`` the share of all requests made there, and
+    ``alone_right_<kind>`` the mean probability that the actor would have taken the planner's
+    action there without asking (:meth:`~sb3_bonn.BonnPolicy.action_probs_without_y`): whether
+    a request was needed.
     """
     lengths, acquisitions, entries = [], 0, 0
     at_junction, junction_steps, n_steps = 0, 0, 0
     kinds = ("start", *CELL_KINDS)
     kind_steps, kind_requests = dict.fromkeys(kinds, 0), dict.fromkeys(kinds, 0)
+    kind_alone: dict[str, list[float]] = {kind: [] for kind in kinds}
     for episode in episodes:
         since, previous_room, here = None, None, episode.start
         for t, step in enumerate(episode.steps):
@@ -133,6 +144,8 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
                 kind = "start" if t == 0 else cell_kind(episode.walls, here)
                 kind_steps[kind] += 1
                 kind_requests[kind] += step.acquired
+                if step.alone_right is not None:
+                    kind_alone[kind].append(step.alone_right)
             here = step.cell
             if step.acquired:
                 acquisitions += 1
@@ -165,6 +178,8 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
             name = kind.replace(" ", "_")
             stats[f"request_rate_{name}"] = kind_requests[kind] / kind_steps[kind] if kind_steps[kind] else float("nan")
             stats[f"share_of_requests_{name}"] = kind_requests[kind] / acquisitions if acquisitions else float("nan")
+            if kind_alone[kind]:
+                stats[f"alone_right_{name}"] = float(np.mean(kind_alone[kind]))
     return stats
 
 

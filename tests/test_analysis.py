@@ -4,6 +4,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 
 from sb3_bonn import BONN
 from sb3_bonn.analysis import (
@@ -19,7 +20,7 @@ from sb3_bonn.analysis import (
 )
 from sb3_bonn.cli import main
 from sb3_bonn_envs import OracleMazeEnv, RoomsEnv, maze_request_limit
-from sb3_bonn_envs.maze import cell_kind
+from sb3_bonn_envs.maze import cell_kind, plan
 
 RIGHT, DOWN = 3, 1
 
@@ -86,6 +87,7 @@ def test_maze_statistics_of_the_minimal_asker() -> None:
     assert stats["success_rate"] == 1.0
     assert stats["planner_calls_per_episode"] == pytest.approx(np.mean([len(e.steps) for e in episodes]))
     assert stats["acquisitions_per_episode"] == stats["acquisitions"] / 20
+    assert "alone_right_bend" not in stats  # scripted steps carry no actor to ask
 
 
 def test_recorded_steps_describe_where_the_agent_chose() -> None:
@@ -102,6 +104,28 @@ def test_recorded_steps_describe_where_the_agent_chose() -> None:
             assert abs(after[0] - before[0]) + abs(after[1] - before[1]) <= 1
             checked += step.junction != env.is_junction(after)
     assert checked > 0  # the two readings differ on some steps: the test can tell them apart
+
+
+def test_alone_right_is_the_actor_without_the_instruction() -> None:
+    # An actor that always goes up (action 0) whatever it is told: without the instruction it is
+    # right exactly where the planner says up.
+    model = BONN("BonnPolicy", "OracleMaze-v0", acquisition_cost=1.0, low_level=["surroundings"], seed=0)
+    th.nn.init.zeros_(model.policy.action_net.weight)
+    with th.no_grad():
+        model.policy.action_net.bias.copy_(th.tensor([30.0, 0.0, 0.0, 0.0]))
+    episodes = record_episodes(model, gym.make("OracleMaze-v0", size=3, max_steps=20), n_episodes=3, seed=2)
+    told_up, by_kind = 0, {}
+    for episode in episodes:
+        path = [episode.start] + [s.cell for s in episode.steps]
+        for t, (before, step) in enumerate(zip(path, episode.steps, strict=False)):
+            up = plan(episode.walls, before, step.goal) == 0
+            told_up += up
+            assert step.alone_right == pytest.approx(float(up), abs=1e-6)
+            by_kind.setdefault("start" if t == 0 else cell_kind(episode.walls, before), []).append(step.alone_right)
+    assert 0 < told_up < sum(len(e.steps) for e in episodes)
+    stats = option_statistics(episodes)
+    for kind, values in by_kind.items():
+        assert stats[f"alone_right_{kind.replace(' ', '_')}"] == pytest.approx(np.mean(values))
 
 
 def test_goal_direction() -> None:

@@ -253,6 +253,21 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         counters = th.stack([current.float(), counters[:, 1] + 1], dim=-1)
         return th.stack(columns, dim=-1), log_p + log_p_action, (h, o_last, counters)
 
+    def action_probs_without_y(self, obs: TensorObs, state: RecurrentState) -> th.Tensor:
+        """
+        The action distribution the actor would have at this step had it not acquired ``y``
+        (``h_t = gru(x_t, h_{t-1})``): what the analysis reads to tell whether the actor could do
+        without an acquisition it made. Changes nothing.
+
+        :param obs: the observations of this step, batch first.
+        :param state: the recurrent state before the step.
+        :return: ``(n, n_actions)`` probabilities.
+        """
+        assert isinstance(obs, dict)
+        with th.no_grad():
+            h, _ = self._transition(self.x_net(obs["x"].float()), state[1], state[0], state[1], th.zeros(len(state[0])))
+            return th.softmax(self.action_net(h), dim=-1)
+
     def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
         assert isinstance(obs, dict)
         x_repr = self.x_net(obs["x"].float())
