@@ -32,6 +32,13 @@ Rooms3x3-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
+  # With x = position the actor can wander without y, and the acquisitions die before the goal
+  # is found unless lambda rises over most of a longer run: -5.25 at 19% obs, 1.01 acquisitions
+  # per room entered (seed 0, benchmarks/README.md).
+  variants:
+    - when: {low_level: [position]}
+      n_timesteps: !!float 2.5e7
+      cost_warmup: 0.8
 
 # The settings of Rooms3x3-v0 on a 4 M step budget (benchmarks/README.md: the D-BONN runs).
 Rooms2x2-v0:
