@@ -54,9 +54,12 @@ Rooms2x2-v0:
   policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
 
 # The oracle maze (Section 5.5): x = the surroundings, y = the planner's instruction, which
-# enters the option model as it is (n_y=None); N_x = 10 and N_gru = 5 as in the paper.
+# enters the option model as it is (n_y=None); N_x = 10 and N_gru = 5 as in the paper. A short
+# horizon (gamma 0.7) and entropy bonuses let the actor learn to turn at bends without asking:
+# 18% requests, 89% of them at junctions, 98% success (seed 0, benchmarks/README.md); with
+# gamma 0.99 it asks at every bend.
 OracleMaze-v0:
-  n_timesteps: !!float 3e6
+  n_timesteps: !!float 8e6
   policy: 'BonnPolicy'
   n_envs: 8
   acquisition_cost: 1.0
@@ -64,7 +67,9 @@ OracleMaze-v0:
   cost_warmup: 0.5
   n_episodes: 32
   learning_rate: 0.003
-  gamma: 0.99
+  gamma: 0.7
+  ent_coef: 0.01
+  gate_ent_coef: 0.05
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=10, n_y=None, n_gru=5, option_model='gru')"
 
