@@ -63,7 +63,8 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
 
         loss = -sum_t log pi(choice_t) (R_t - b_t) / N  -  ent_coef * entropy  +  vf_coef * value loss
 
-    with ``N`` the number of steps in the batch (as in the authors' code). The policy says what
+    with ``N`` the number of steps in the batch (as in the authors' code), less any bonus a
+    subclass adds through :meth:`_extra_bonus` (BONN's ``gate_ent_coef``). The policy says what
     its choices are (for BONN ``sigma_t`` and ``a_t``, with one shared advantage) through
     :meth:`EpisodicRecurrentPolicy.evaluate_episodes`; everything else lives here.
 
