@@ -11,7 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
-from sb3_bonn.common.episodic import vectorize
+from sb3_bonn.common.episodic import step_mean, vectorize
 
 
 def collect(model) -> None:
@@ -204,6 +204,13 @@ def test_cost_warmup_scales_lambda() -> None:
     assert delayed.current_acquisition_cost() == 0.5
 
 
+def test_step_mean_weighs_every_recorded_step_the_same() -> None:
+    # Two episodes of 3 and 1 steps, padded to T = 3: the mean is over the 4 real steps.
+    values = th.tensor([[1.0, 10.0], [2.0, 100.0], [3.0, 100.0]])
+    mask = th.tensor([[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]])
+    assert float(step_mean(values, mask)) == pytest.approx((1 + 2 + 3 + 10) / 4)
+
+
 def test_gate_entropy_bonus_is_the_bernoulli_entropy_of_sigma() -> None:
     model = make("bonn", n_episodes=4, seed=1, gate_ent_coef=0.3)
     collect(model)
@@ -216,10 +223,10 @@ def test_gate_entropy_bonus_is_the_bernoulli_entropy_of_sigma() -> None:
     evaluation = model.policy.evaluate_episodes(batch.observations, batch.actions)
     p = 1 / (1 + np.exp(-1.0))
     by_hand = -(p * np.log(p) + (1 - p) * np.log(1 - p))
-    bonus = model._extra_bonus(evaluation, mask, mask.sum())
+    bonus = model._extra_bonus(evaluation, mask)
     assert float(bonus.detach()) == pytest.approx(0.3 * by_hand, rel=1e-5)
     assert (evaluation.entropy[batch.mask] > evaluation.gate_entropy[batch.mask]).all()  # the actions' part too
-    assert make("bonn", n_episodes=4)._extra_bonus(evaluation, mask, mask.sum()) == 0.0
+    assert make("bonn", n_episodes=4)._extra_bonus(evaluation, mask) == 0.0
 
 
 def test_evaluate_counts_acquisitions_and_task_reward() -> None:

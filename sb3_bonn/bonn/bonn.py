@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 from sb3_bonn.common.buffers import EpisodeBatch
-from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient
+from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, step_mean
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
 from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel
 
@@ -135,11 +135,11 @@ class BONN(EpisodicPolicyGradient):
             return self.acquisition_cost
         return self.acquisition_cost * min(1.0, progress / self.cost_warmup)
 
-    def _extra_bonus(self, evaluation: EpisodeEvaluation, mask: th.Tensor, n_steps: th.Tensor) -> th.Tensor | float:
+    def _extra_bonus(self, evaluation: EpisodeEvaluation, mask: th.Tensor) -> th.Tensor | float:
         """``gate_ent_coef`` times the mean entropy of ``sigma_t`` over the batch's steps."""
         if self.gate_ent_coef == 0.0 or evaluation.gate_entropy is None:
             return 0.0
-        gate_entropy = (evaluation.gate_entropy * mask).sum() / n_steps
+        gate_entropy = step_mean(evaluation.gate_entropy, mask)
         self.logger.record("train/gate_entropy", gate_entropy.item())
         return self.gate_ent_coef * gate_entropy
 

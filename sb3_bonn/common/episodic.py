@@ -27,6 +27,17 @@ EnvSource = GymEnv | str | Callable[[], gym.Env]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
 
 
+def step_mean(values: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    """
+    The mean of ``values`` over the recorded steps of a padded ``(T, B)`` batch: every step of
+    every episode weighs the same (the normalisation of equation (4) over the batch's steps).
+
+    :param values: ``(T, B)`` per-step values.
+    :param mask: ``(T, B)``, 1 on the steps of recorded episodes, 0 on the padding.
+    """
+    return (values * mask).sum() / mask.sum()
+
+
 def vectorize(
     env: EnvSource,
     n_envs: int = 1,
@@ -283,13 +294,12 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         advantages = self._advantages(returns, mask_np, evaluation.values)
 
         mask = batch.mask.float()
-        n_steps = mask.sum()
-        policy_loss = -(evaluation.log_prob * advantages * mask).sum() / n_steps
-        entropy = (evaluation.entropy * mask).sum() / n_steps
-        loss = policy_loss - self.ent_coef * entropy - self._extra_bonus(evaluation, mask, n_steps)
+        policy_loss = -step_mean(evaluation.log_prob * advantages, mask)
+        entropy = step_mean(evaluation.entropy, mask)
+        loss = policy_loss - self.ent_coef * entropy - self._extra_bonus(evaluation, mask)
         if self.baseline == "value":
             returns_t = th.as_tensor(returns, dtype=th.float32, device=self.device)
-            value_loss = (((returns_t - evaluation.values) ** 2) * mask).sum() / n_steps
+            value_loss = step_mean((returns_t - evaluation.values) ** 2, mask)
             loss = loss + self.vf_coef * value_loss
             self.logger.record("train/value_loss", value_loss.item())
 
@@ -312,12 +322,11 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         for key, value in self.policy.batch_statistics(batch.actions.cpu().numpy(), mask_np).items():
             self.logger.record(key, value)
 
-    def _extra_bonus(self, evaluation: EpisodeEvaluation, mask: th.Tensor, n_steps: th.Tensor) -> th.Tensor | float:
+    def _extra_bonus(self, evaluation: EpisodeEvaluation, mask: th.Tensor) -> th.Tensor | float:
         """A bonus a subclass adds to the objective beside the entropy bonus (none here).
 
         :param evaluation: the policy's evaluation of the batch.
-        :param mask: ``(T, B)``, 1 on the steps of recorded episodes.
-        :param n_steps: the number of those steps.
+        :param mask: ``(T, B)``, 1 on the steps of recorded episodes (see :func:`step_mean`).
         """
         return 0.0
 
