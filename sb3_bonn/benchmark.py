@@ -296,10 +296,43 @@ def _mean_std(values: Sequence[float]) -> str:
     return f"{mean:.4g} ± {std:.2g}"
 
 
-def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None) -> str:
+def table1_verdict(
+    env: str, epsilon: float, algo: str, cost: float | None, reward: float, obs: float, bonn_reward: float | None = None
+) -> str:
     """
-    Table 1 as Markdown: mean ± std over seeds beside the paper's value, the peers and the
-    controls on the same rows, and for the rooms the exact limits of the environments.
+    Whether a row's mean over seeds reaches its target (the Table 1 issue): ``"yes"``, ``"no"``,
+    or ``"-"`` for a row without one (the RecurrentPPO peer, or a row the paper does not have).
+
+    - BONN: reward >= the paper's at obs_fraction <= the paper's.
+    - R-PG: within 2% of the paper's reward or better; on the rooms at epsilon 0, within 1.0 of
+      the current-room-only limit (the paper's figure was a mean over few episodes).
+    - A control (``bonn-coin``, ``bonn-periodic``): BONN's mean reward on the same row above it.
+
+    :param bonn_reward: the learned BONN's mean reward on the same row and lambda (controls).
+    """
+    from sb3_bonn_envs import room_tour_return
+
+    if algo in (f"bonn-{c}" for c in CONTROLS):
+        return "-" if bonn_reward is None else ("yes" if bonn_reward > reward else "no")
+    paper = PAPER_TABLE1.get((env, epsilon, algo, cost))
+    if paper is None:
+        return "-"
+    if algo == "bonn":
+        return "yes" if reward >= paper[0] and obs <= paper[1] else "no"
+    if env.startswith("Rooms") and epsilon == 0.0:
+        return "yes" if reward >= room_tour_return(3 if "3x3" in env else 2) - 1.0 else "no"
+    return "yes" if reward >= paper[0] - 0.02 * abs(paper[0]) else "no"
+
+
+def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None, ran: int | None = None) -> str:
+    """
+    Table 1 as Markdown: mean ± std over seeds beside the paper's value and whether the row's
+    target is met, the peers and the controls on the same rows, and for the rooms the exact
+    limits of the environments.
+
+    :param results: the rows of the results file.
+    :param wall_s: the wall time of the sweep that wrote the report.
+    :param ran: how many runs that sweep trained (the rest were in the file already).
     """
     from sb3_bonn_envs import full_knowledge_return, room_tour_return
 
@@ -308,10 +341,11 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
         "",
         f"{EVAL_EPISODES} stochastic evaluation episodes per run (the authors' protocol), the deterministic "
         "policy beside; mean ± std over seeds. Reward is the task reward, without the acquisition cost; "
-        "obs is acquisitions / steps.",
+        "obs is acquisitions / steps. Met: BONN >= the paper's reward at <= its obs; R-PG within 2% of "
+        "the paper's (the rooms at ε 0: within 1.0 of the current-room limit); a control: BONN above it.",
         "",
-        "| env | ε | algo | λ | seeds | reward | obs | det. reward | det. obs | paper | steps | wall s/run |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| env | ε | algo | λ | seeds | reward | obs | det. reward | det. obs | paper | met | steps | wall s/run |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     order = {"rpg": 0, "recurrent_ppo": 1, "bonn": 2, "bonn-coin": 3, "bonn-periodic": 4}
 
@@ -320,15 +354,20 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
         return env, float(eps), float(cost or 0), order.get(algo, len(order))
 
     grouped = sorted(group(results, "env", "epsilon", "algo", "lambda").items(), key=position)
+    means = {key: sum(float(r["reward_mean"]) for r in rs) / len(rs) for key, rs in grouped}
     for (env, eps, algo, cost), rs in grouped:
         values = {k: [float(r[k]) for r in rs] for k in ("reward_mean", "obs_fraction", "det_reward_mean",
                                                            "det_obs_fraction", "timesteps", "wall_s")}  # fmt: skip
         paper = PAPER_TABLE1.get((env, float(eps), algo, float(cost) if cost else None))
+        met = table1_verdict(
+            env, float(eps), algo, float(cost) if cost else None, means[(env, eps, algo, cost)],
+            sum(values["obs_fraction"]) / len(rs), means.get((env, eps, "bonn", cost)),
+        )  # fmt: skip
         lines.append(
             f"| {env} | {eps} | {algo} | {cost or '-'} | {len(rs)} | {_mean_std(values['reward_mean'])} | "
             f"{_mean_std(values['obs_fraction'])} | {_mean_std(values['det_reward_mean'])} | "
             f"{_mean_std(values['det_obs_fraction'])} | {f'{paper[0]} at {paper[1]:.0%}' if paper else '-'} | "
-            f"{sum(values['timesteps']) / len(rs):.0f} | {sum(values['wall_s']) / len(rs):.0f} |"
+            f"{met} | {sum(values['timesteps']) / len(rs):.0f} | {sum(values['wall_s']) / len(rs):.0f} |"
         )
     rooms = sorted({(r["env"], float(r["epsilon"])) for r in results if r["env"].startswith("Rooms")})
     if rooms:
@@ -337,8 +376,11 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
             k = 3 if "3x3" in env else 2
             tour = f"; seeing only the current room: {room_tour_return(k):.2f}" if eps == 0 else ""
             lines.append(f"- {env}, ε = {eps}: knowing the map and the goal: {full_knowledge_return(k, eps):.2f}{tour}")
+    run_seconds = sum(float(r["wall_s"]) for r in results)
+    lines += ["", f"The {len(results)} runs took {run_seconds:.0f} s of training in all (one core each), "
+                  f"on {machine_description()}."]  # fmt: skip
     if wall_s is not None:
-        lines += ["", f"Wall time of this sweep: {wall_s:.0f} s on {machine_description()}."]
+        lines.append(f"The sweep that wrote this report trained {ran} of them in {wall_s:.0f} s of wall time.")
     return "\n".join(lines) + "\n"
 
 
@@ -378,11 +420,13 @@ def run_table1(
     out = Path(out)
     name = "table1_quick" if quick else "table1"
     start = time.perf_counter()
+    before = len(read_results(out / f"{name}.csv"))
     learned = run_sweep(table1_specs(selected, seeds, timesteps), out / f"{name}.csv", workers, tensorboard_log, log=log)
     controls = run_sweep(control_specs(r for r in learned if r["algo"] == "bonn"), out / f"{name}.csv", workers,
                          tensorboard_log, log=log)  # fmt: skip
     report = out / f"{name}.md"
-    report.write_text(table1_report(learned + controls, time.perf_counter() - start))
+    ran = len(read_results(out / f"{name}.csv")) - before
+    report.write_text(table1_report(learned + controls, time.perf_counter() - start, ran))
     log(f"wrote {out / f'{name}.csv'} and {report}")
     return report
 

@@ -9,8 +9,10 @@ from sb3_bonn.benchmark import (
     pareto_front,
     read_results,
     run_sweep,
+    table1_report,
     table1_rows,
     table1_specs,
+    table1_verdict,
 )
 from sb3_bonn.cli import main
 
@@ -71,3 +73,42 @@ def test_table1_rows_and_specs() -> None:
 def test_pareto_front() -> None:
     points = [(0.5, -20.0), (0.2, -25.0), (0.3, -19.0), (0.9, -18.0), (0.4, -30.0)]
     assert pareto_front(points) == [(0.2, -25.0), (0.3, -19.0), (0.9, -18.0)]
+
+
+def test_table1_verdicts_follow_the_targets() -> None:
+    # BONN: the paper's reward at no more than its obs (CartPole lambda 0.5: 199.7 at 6%).
+    assert table1_verdict("CartPole-v0", 0.0, "bonn", 0.5, 199.7, 0.06) == "yes"
+    assert table1_verdict("CartPole-v0", 0.0, "bonn", 0.5, 199.6, 0.05) == "no"
+    assert table1_verdict("CartPole-v0", 0.0, "bonn", 0.5, 200.0, 0.061) == "no"
+    # R-PG: within 2% (LunarLander 227.3: 222.754 and above; negative rewards by their size).
+    assert table1_verdict("LunarLander-v3", 0.0, "rpg", None, 222.8, 1.0) == "yes"
+    assert table1_verdict("LunarLander-v3", 0.0, "rpg", None, 222.7, 1.0) == "no"
+    assert table1_verdict("Rooms3x3-v0", 0.25, "rpg", None, -15.19, 1.0) == "yes"  # -14.9 - 0.298
+    assert table1_verdict("Rooms3x3-v0", 0.25, "rpg", None, -15.21, 1.0) == "no"
+    # The rooms at epsilon 0: within 1.0 of the current-room limit (-4.18), not of the paper's -3.3.
+    assert table1_verdict("Rooms3x3-v0", 0.0, "rpg", None, -5.1, 1.0) == "yes"
+    assert table1_verdict("Rooms3x3-v0", 0.0, "rpg", None, -5.3, 1.0) == "no"
+    # Controls: below the learned gate's reward on the row; the peer has no target.
+    assert table1_verdict("CartPole-v0", 0.0, "bonn-coin", 0.5, 150.0, 0.07, bonn_reward=198.0) == "yes"
+    assert table1_verdict("CartPole-v0", 0.0, "bonn-periodic", 0.5, 200.0, 0.07, bonn_reward=198.0) == "no"
+    assert table1_verdict("CartPole-v0", 0.0, "recurrent_ppo", None, 200.0, 1.0) == "-"
+
+
+def test_table1_report_means_over_seeds_and_marks_the_controls() -> None:
+    def row(algo: str, cost: str, seed: int, reward: float, obs: float) -> dict[str, str]:
+        values = {"env": "CartPole-v0", "epsilon": "0.0", "algo": algo, "lambda": cost, "seed": str(seed),
+                  "reward_mean": str(reward), "reward_std": "0", "obs_fraction": str(obs), "det_reward_mean": str(reward),
+                  "det_obs_fraction": str(obs), "timesteps": "1000", "wall_s": "10"}  # fmt: skip
+        return {"key": f"{algo}{cost}{seed}", "low_level": "", **values}
+
+    rows = [row("bonn", "0.5", 0, 200.0, 0.05), row("bonn", "0.5", 1, 199.0, 0.07),
+            row("bonn-coin", "0.5", 0, 150.0, 0.06), row("bonn-periodic", "0.5", 0, 199.6, 0.06)]  # fmt: skip
+    lines = {line.split(" | ")[2]: line for line in table1_report(rows, wall_s=12.0, ran=2).splitlines() if "CartPole" in line}
+    # BONN's mean 199.5 at 0.06 is short of 199.7; it is above the coin, below the period.
+    assert "| 2 | 199.5 ± 0.5 | 0.06 ± 0.01 |" in lines["bonn"]
+    assert "| 199.7 at 6% | no |" in lines["bonn"]
+    assert "| - | yes |" in lines["bonn-coin"]
+    assert "| - | no |" in lines["bonn-periodic"]
+    report = table1_report(rows, wall_s=12.0, ran=2)
+    assert "The 4 runs took 40 s of training" in report
+    assert "trained 2 of them in 12 s" in report
