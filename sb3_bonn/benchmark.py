@@ -10,7 +10,7 @@ import os
 import platform
 import time
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -54,6 +54,15 @@ class RunSpec:
         """A stable name of the run: what a restarted sweep matches finished lines by."""
         return json.dumps(asdict(self), sort_keys=True, separators=(",", ":"))
 
+    def model_kwargs(self) -> dict[str, Any]:
+        """The keywords of :func:`sb3_bonn.cli.build` and :func:`~sb3_bonn.cli.train` for this run."""
+        gate = {"policy_kwargs": {"gate": self.gate, "gate_rate": self.gate_rate}} if self.gate != "learned" else None
+        return {
+            "algo": self.algo, "env_id": self.env, "timesteps": self.timesteps, "seed": self.seed,
+            "acquisition_cost": self.acquisition_cost, "epsilon": self.epsilon, "overrides": gate,
+            "low_level": list(self.low_level) if self.low_level is not None else None,
+        }  # fmt: skip
+
     @property
     def label(self) -> str:
         """The algorithm's name in tables: ``bonn``, ``bonn-coin``, ``rpg``, ..."""
@@ -61,7 +70,13 @@ class RunSpec:
 
 
 def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str | None = None) -> dict[str, Any]:
-    """Train and evaluate one run (in a worker process, one torch thread) and return its CSV row."""
+    """
+    Train and evaluate one run (in a worker process, one torch thread) and return its CSV row.
+
+    :param spec: the run.
+    :param tensorboard_log: the TensorBoard folder.
+    :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
+    """
     import torch as th
 
     from sb3_bonn.cli import make_env_source, train
@@ -70,18 +85,7 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")
     start = time.perf_counter()
-    model = train(
-        spec.algo,
-        spec.env,
-        timesteps=spec.timesteps,
-        seed=spec.seed,
-        acquisition_cost=spec.acquisition_cost,
-        low_level=list(spec.low_level) if spec.low_level is not None else None,
-        epsilon=spec.epsilon,
-        tensorboard_log=tensorboard_log,
-        hyperparams=hyperparams,
-        overrides={"policy_kwargs": {"gate": spec.gate, "gate_rate": spec.gate_rate}} if spec.gate != "learned" else None,
-    )
+    model = train(**spec.model_kwargs(), tensorboard_log=tensorboard_log, hyperparams=hyperparams)
     wall = time.perf_counter() - start
     env = make_env_source(spec.env, spec.epsilon)
     stochastic = evaluate(model, env, n_eval_episodes=EVAL_EPISODES, seed=10_000 + spec.seed)
@@ -150,17 +154,40 @@ def _ends_with_newline(path: Path) -> bool:
         return f.read(1) == b"\n"
 
 
+def check_specs(specs: Iterable[RunSpec], hyperparams: str | None = None) -> None:
+    """
+    Build (without training) one model of every distinct setting among ``specs``, so that a bad
+    environment, ``low_level`` or hyperparameter fails here, before hours of other runs.
+
+    :param specs: the runs.
+    :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
+    :raises ValueError: naming the first run that cannot be built, and why.
+    """
+    from sb3_bonn.cli import build
+
+    for spec in dict.fromkeys(dataclasses.replace(s, seed=0) for s in specs):
+        try:
+            model, _ = build(**spec.model_kwargs(), hyperparams=hyperparams)
+        except Exception as error:
+            raise ValueError(f"run {spec.label} on {spec.env} (epsilon {spec.epsilon}) cannot be built: {error}") from error
+        assert model.env is not None
+        model.env.close()
+
+
 def run_sweep(
     specs: Sequence[RunSpec],
     results: str | Path,
     workers: int | None = None,
     tensorboard_log: str | None = None,
     hyperparams: str | None = None,
-    log: Any = print,
+    log: Callable[[str], None] = print,
+    runner: Callable[[RunSpec, str | None, str | None], dict[str, Any]] = execute,
 ) -> list[dict[str, str]]:
     """
     Run every spec not already in ``results``, ``workers`` processes at a time, appending each
     finished run to the CSV as soon as it ends, with a progress line of runs done and time left.
+    Every setting is built once first (:func:`check_specs`). A run that fails is logged and the
+    others go on; the sweep raises at the end, naming the failed runs.
 
     :param specs: the runs.
     :param results: the CSV file of finished runs (read first, to skip what is done).
@@ -168,28 +195,40 @@ def run_sweep(
     :param tensorboard_log: one TensorBoard folder for every run.
     :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
     :param log: where progress lines go.
+    :param runner: what trains and evaluates one run in a worker (default :func:`execute`), a
+        module-level function so that a spawned process can import it.
     :return: the rows of every spec, from this sweep or an earlier one.
+    :raises RuntimeError: after the sweep, if any run failed.
     """
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     results = Path(results)
-    results.parent.mkdir(parents=True, exist_ok=True)
     done = {r["key"] for r in read_results(results)}
     todo = [s for s in dict.fromkeys(specs) if s.key not in done]
     total = len(set(specs))
     workers = workers or os.cpu_count() or 1
     log(f"{total - len(todo)} of {total} runs already in {results}; {len(todo)} to go with {workers} workers")
+    check_specs(todo, hyperparams)
+    results.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     finished = 0
+    failed: list[str] = []
     if todo:
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             pending: dict[Future[dict[str, Any]], RunSpec] = {
-                pool.submit(execute, spec, tensorboard_log, hyperparams): spec for spec in todo
+                pool.submit(runner, spec, tensorboard_log, hyperparams): spec for spec in todo
             }
             while pending:
                 complete, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in complete:
                     spec = pending.pop(future)
-                    row = future.result()
+                    try:
+                        row = future.result()
+                    except Exception as error:  # the other runs go on; this one is reported at the end
+                        failed.append(f"{spec.key}: {error!r}")
+                        log(f"FAILED {spec.env} eps={spec.epsilon} {spec.label} seed={spec.seed}: {error!r}")
+                        continue
                     _append(results, row)
                     finished += 1
                     elapsed = time.perf_counter() - start
@@ -199,6 +238,8 @@ def run_sweep(
                         f"lambda={spec.acquisition_cost} seed={spec.seed}: reward {row['reward_mean']:.1f}, "
                         f"obs {row['obs_fraction']:.3f} ({row['wall_s']:.0f} s); {elapsed:.0f} s elapsed, ~{left:.0f} s left"
                     )
+    if failed:
+        raise RuntimeError(f"{len(failed)} of {len(todo)} runs failed (the others are in {results}):\n" + "\n".join(failed))
     keys = {s.key for s in specs}
     return [r for r in read_results(results) if r["key"] in keys]
 
@@ -222,7 +263,7 @@ def group(rows: Iterable[dict[str, str]], *fields: str) -> dict[tuple[str, ...],
 
 
 # --------------------------------------------------------------------------- Table 1
-# (env, epsilon, algo, lambda) -> the paper's (reward, %obs) (Table 1; anchors of this project).
+# (env, epsilon, algo, lambda) -> the paper's (reward, %obs), from its Table 1.
 PAPER_TABLE1: dict[tuple[str, float, str, float | None], tuple[float, float]] = {
     ("CartPole-v0", 0.0, "rpg", None): (200.0, 1.0),
     ("CartPole-v0", 0.0, "bonn", 0.5): (199.7, 0.06),
@@ -256,7 +297,11 @@ def table1_rows(selection: Sequence[str] | None = None) -> list[tuple[str, float
     chosen = []
     for name in selection:
         env, _, eps = name.partition(":")
-        match = [r for r in rows if r[0] == env and (not eps or r[1] == float(eps))]
+        try:
+            epsilon = float(eps) if eps else None
+        except ValueError:
+            raise ValueError(f"{name!r}: the part after ':' must be an epsilon, a number") from None
+        match = [r for r in rows if r[0] == env and (epsilon is None or r[1] == epsilon)]
         if not match:
             raise ValueError(f"{name!r} is not a row of Table 1: choose from {sorted({f'{e}:{p}' for e, p in rows})}")
         chosen += [r for r in match if r not in chosen]
@@ -282,7 +327,10 @@ def control_specs(bonn_rows: Iterable[dict[str, str]]) -> list[RunSpec]:
     """
     specs = []
     for r in bonn_rows:
-        spec = RunSpec(**json.loads(r["key"]))
+        fields = json.loads(r["key"])
+        if fields["low_level"] is not None:
+            fields["low_level"] = tuple(fields["low_level"])  # JSON gives a list: specs must hash
+        spec = RunSpec(**fields)
         rate = max(float(r["obs_fraction"]), 1e-3)
         specs += [dataclasses.replace(spec, gate=gate, gate_rate=round(rate, 4)) for gate in CONTROLS]
     return specs
@@ -296,11 +344,24 @@ def _mean_std(values: Sequence[float]) -> str:
     return f"{mean:.4g} ± {std:.2g}"
 
 
+def rooms_per_side(env_id: str) -> int:
+    """``k`` of a registered rooms environment (``k x k`` rooms), as the environment itself is built."""
+    import gymnasium as gym
+
+    import sb3_bonn_envs  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id)
+    try:
+        return int(env.unwrapped.k)  # type: ignore[attr-defined]
+    finally:
+        env.close()
+
+
 def table1_verdict(
     env: str, epsilon: float, algo: str, cost: float | None, reward: float, obs: float, bonn_reward: float | None = None
 ) -> str:
     """
-    Whether a row's mean over seeds reaches its target (the Table 1 issue): ``"yes"``, ``"no"``,
+    Whether a row's mean over seeds reaches its target (benchmarks/README.md): ``"yes"``, ``"no"``,
     or ``"-"`` for a row without one (the RecurrentPPO peer, or a row the paper does not have).
 
     - BONN: reward >= the paper's at obs_fraction <= the paper's.
@@ -320,7 +381,7 @@ def table1_verdict(
     if algo == "bonn":
         return "yes" if reward >= paper[0] and obs <= paper[1] else "no"
     if env.startswith("Rooms") and epsilon == 0.0:
-        return "yes" if reward >= room_tour_return(3 if "3x3" in env else 2) - 1.0 else "no"
+        return "yes" if reward >= room_tour_return(rooms_per_side(env)) - 1.0 else "no"
     return "yes" if reward >= paper[0] - 0.02 * abs(paper[0]) else "no"
 
 
@@ -373,7 +434,7 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
     if rooms:
         lines += ["", "Exact limits of the rooms (`sb3_bonn_envs.limits`):", ""]
         for env, eps in rooms:
-            k = 3 if "3x3" in env else 2
+            k = rooms_per_side(env)
             tour = f"; seeing only the current room: {room_tour_return(k):.2f}" if eps == 0 else ""
             lines.append(f"- {env}, ε = {eps}: knowing the map and the goal: {full_knowledge_return(k, eps):.2f}{tour}")
     run_seconds = sum(float(r["wall_s"]) for r in results)
@@ -396,7 +457,7 @@ def run_table1(
     timesteps: int | None = None,
     out: str | Path = RESULTS_DIR,
     tensorboard_log: str | None = None,
-    log: Any = print,
+    log: Callable[[str], None] = print,
 ) -> Path:
     """
     ``sb3-bonn benchmark table1``: train and evaluate the rows of Table 1 with their peers, then
@@ -451,17 +512,29 @@ def run_pareto(
     low_level: Sequence[str] = ("position",),
     out: str | Path = RESULTS_DIR,
     tensorboard_log: str | None = None,
-    log: Any = print,
+    log: Callable[[str], None] = print,
 ) -> Path:
     """
     ``sb3-bonn benchmark pareto``: the paper's Figure "compa". BONN over a sweep of lambda in
     the blind setting and with ``low_level``, R-PG beside; each (setting, lambda) is one point,
     the mean over seeds; the front of each setting is written as CSV and drawn as a PNG.
 
+    :param env: the environment id.
+    :param epsilon: the action noise.
+    :param lambdas: the acquisition costs of the sweep.
+    :param seeds: seeds per point.
+    :param workers: parallel processes (default: the number of cores).
+    :param timesteps: override every run's budget.
+    :param low_level: what goes to ``x`` in the second setting (the first is blind).
+    :param out: the results folder.
+    :param tensorboard_log: one TensorBoard folder for every run.
+    :param log: where progress lines go.
     :return: the PNG written.
     """
     if not lambdas or min(lambdas) < 0:
         raise ValueError(f"lambdas must be a non-empty list of costs >= 0, got {list(lambdas)}")
+    if seeds < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds}")
     settings = {"blind": None, "x=" + "+".join(low_level): tuple(low_level)}
     specs = [RunSpec(env, "rpg", s, epsilon=epsilon, timesteps=timesteps) for s in range(seeds)]
     specs += [RunSpec(env, "bonn", s, cost, epsilon, split, timesteps)

@@ -20,6 +20,7 @@ from gymnasium.envs.registration import load_env_creator
 from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.type_aliases import MaybeCallback
 from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_bonn.bonn import BONN
@@ -82,6 +83,21 @@ def step_count(text: str) -> int:
     return int(value)
 
 
+def count(minimum: int) -> Callable[[str], int]:
+    """An argparse type: a whole number ``>= minimum`` (a count of threads, episodes, seeds, ...)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+
+    return parse
+
+
 def _literal(node: ast.expr) -> Any:
     """A value of an rl-zoo3 ``policy_kwargs`` string: literals, ``dict(...)`` and ``nn.<Module>`` names."""
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
@@ -137,12 +153,14 @@ def load_hyperparams(
     :return: constructor keywords, plus ``n_timesteps`` and ``policy`` when the file sets them;
         empty when the file has no entry for the environment.
     :raises ValueError: for a variant without ``when`` or testing another key.
+    :raises FileNotFoundError: for a ``path`` that does not exist.
     """
-    path = Path(path) if path is not None else HYPERPARAMS_DIR
-    if path.is_dir():
-        path = path / f"{algo}.yml"
+    given = Path(path) if path is not None else HYPERPARAMS_DIR
+    if path is not None and not given.exists():
+        raise FileNotFoundError(f"no hyperparameter file or folder {given}")
+    path = given / f"{algo}.yml" if given.is_dir() else given
     if not path.exists():
-        return {}
+        return {}  # a folder without this algorithm's file: the constructor's defaults
     entries = yaml.safe_load(path.read_text()) or {}
     params = dict(entries.get(env_id) or {})
     variants = params.pop("variants", None) or []
@@ -184,7 +202,7 @@ def parse_schedule(rate: float | str) -> float | LinearSchedule:
     return LinearSchedule(float(rate[4:]), 0.0, 1.0)
 
 
-def train(
+def build(
     algo: str,
     env_id: str,
     timesteps: int | None = None,
@@ -196,11 +214,10 @@ def train(
     tensorboard_log: str | None = None,
     hyperparams: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
-    progress_bar: bool = False,
-    callback: Any = None,
-) -> BaseAlgorithm:
+) -> tuple[BaseAlgorithm, int]:
     """
-    Build a model from the YAML hyperparameters and the given overrides, and train it.
+    Build a model from the YAML hyperparameters and the given overrides, untrained: every
+    argument is checked here, before any training.
 
     :param algo: ``"bonn"``, ``"rpg"`` or ``"recurrent_ppo"``.
     :param env_id: the environment id.
@@ -214,9 +231,7 @@ def train(
     :param hyperparams: a YAML file or folder (see :func:`load_hyperparams`).
     :param overrides: further constructor keywords, applied last (``policy_kwargs`` are merged
         into the file's).
-    :param progress_bar: show a progress bar.
-    :param callback: SB3 callback(s) for ``learn``.
-    :return: the trained model.
+    :return: the model and its training steps.
     """
     if algo not in ALGOS:
         raise ValueError(f"unknown algorithm {algo!r}: choose from {sorted(ALGOS)}")
@@ -240,9 +255,20 @@ def train(
     source = make_env_source(env_id, epsilon)
     cls = ALGOS[algo]
     if issubclass(cls, EpisodicPolicyGradient):
-        model: BaseAlgorithm = cls(policy, source, **params)
-    else:
-        model = cls(policy, vectorize(source, n_envs=params.pop("n_envs", 1), seed=seed), **params)
+        return cls(policy, source, **params), n_timesteps
+    return cls(policy, vectorize(source, n_envs=params.pop("n_envs", 1), seed=seed), **params), n_timesteps
+
+
+def train(*args: Any, progress_bar: bool = False, callback: MaybeCallback = None, **kwargs: Any) -> BaseAlgorithm:
+    """
+    Build a model with :func:`build` (``args`` and ``kwargs`` are its arguments) and train it
+    for the steps that :func:`build` returns.
+
+    :param progress_bar: show a progress bar.
+    :param callback: SB3 callback(s) for ``learn``.
+    :return: the trained model.
+    """
+    model, n_timesteps = build(*args, **kwargs)
     return model.learn(n_timesteps, callback=callback, progress_bar=progress_bar)
 
 
@@ -273,26 +299,26 @@ def _add_env_flags(parser: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-bonn", description=__doc__)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for these networks)")
+    parser.add_argument("--threads", type=count(1), default=1, help="torch threads (1 is fastest for these networks)")
     sub = parser.add_subparsers(dest="command", required=True)
 
     tr = sub.add_parser("train", help="train BONN or R-PG")
     tr.add_argument("--algo", choices=sorted(ALGOS), required=True, help="recurrent_ppo: sb3-contrib's, as a peer")
     tr.add_argument("--acquisition-cost", type=float, help="lambda, the cost of acquiring y (BONN)")
     _add_env_flags(tr)
-    tr.add_argument("--n-envs", type=int)
+    tr.add_argument("--n-envs", type=count(1))
     tr.add_argument("--timesteps", type=step_count, help="training steps (default: the hyperparameter file's n_timesteps)")
     tr.add_argument("--seed", type=int)
     tr.add_argument("--tensorboard-log", help="TensorBoard log folder")
     tr.add_argument("--save", help="where to save the trained model (.zip)")
     tr.add_argument("--hyperparams", help="a YAML file or a folder of <algo>.yml (default: benchmarks/hyperparams)")
-    tr.add_argument("--eval-episodes", type=int, default=100, help="episodes of the final evaluation (0: none)")
+    tr.add_argument("--eval-episodes", type=count(0), default=100, help="episodes of the final evaluation (0: none)")
     tr.add_argument("--progress-bar", action="store_true")
 
     ev = sub.add_parser("eval", help="evaluate a saved model")
     ev.add_argument("path", help="a model saved by `sb3-bonn train --save`")
     _add_env_flags(ev)
-    ev.add_argument("--episodes", type=int, default=100)
+    ev.add_argument("--episodes", type=count(1), default=100)
     ev.add_argument("--deterministic", action="store_true")
     ev.add_argument("--seed", type=int)
     ev.add_argument("--json", action="store_true", help="print the result as one JSON line")
@@ -300,19 +326,19 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("benchmark", help="reproduce the paper's experiments").add_subparsers(dest="which", required=True)
     for name, text in (("table1", "Table 1 with its peers and controls"), ("pareto", 'the Pareto front of Figure "compa"')):
         b = bench.add_parser(name, help=text)
-        b.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
+        b.add_argument("--workers", type=count(1), help="parallel runs (default: the number of cores)")
         b.add_argument("--timesteps", type=step_count, help="override every run's budget")
         b.add_argument("--tensorboard-log", help="one TensorBoard folder for every run")
         b.add_argument("--out", default=None, help="results folder (default: benchmarks/results)")
     t1 = bench.choices["table1"]
-    t1.add_argument("--seeds", type=int, default=5)
+    t1.add_argument("--seeds", type=count(1), default=5)
     t1.add_argument("--rows", nargs="+", metavar="ENV[:EPSILON]", help="rows to run (default: all)")
     t1.add_argument("--quick", action="store_true", help="one seed on a short budget, to check the machinery")
     pa = bench.choices["pareto"]
     pa.add_argument("--env", default="Rooms2x2-v0")
     pa.add_argument("--epsilon", type=float, default=0.25)
     pa.add_argument("--lambdas", type=float, nargs="+", default=[0.1, 0.3, 0.5, 1.0, 2.0, 4.0])
-    pa.add_argument("--seeds", type=int, default=3)
+    pa.add_argument("--seeds", type=count(1), default=3)
     pa.add_argument("--low-level", nargs="+", default=["position"], help="the x of the non-blind setting")
 
     an = sub.add_parser("analyze", help="trajectories, t-SNE of options, the maze: figures and numbers")
@@ -320,8 +346,8 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("path", help="a BONN model saved by `sb3-bonn train --save`")
     an.add_argument("--env", default=None, help="environment id (default: Rooms3x3-v0, or OracleMaze-v0 for maze)")
     an.add_argument("--epsilon", type=float, default=0.0)
-    an.add_argument("--episodes", type=int, default=200, help="episodes recorded: the numbers are over all of them")
-    an.add_argument("--drawn", type=int, default=4, help="episodes drawn on the trajectories figure (the maze: 1)")
+    an.add_argument("--episodes", type=count(1), default=200, help="episodes recorded: the numbers are over all of them")
+    an.add_argument("--drawn", type=count(0), default=4, help="episodes drawn on the trajectories figure (the maze: 1)")
     an.add_argument("--seed", type=int, default=0)
     an.add_argument("--out", default="analysis", help="folder of the PNG and JSON written")
     return parser

@@ -5,9 +5,12 @@ import pytest
 from sb3_bonn.benchmark import (
     FIELDS,
     RunSpec,
+    check_specs,
     control_specs,
+    execute,
     pareto_front,
     read_results,
+    run_pareto,
     run_sweep,
     table1_report,
     table1_rows,
@@ -112,3 +115,45 @@ def test_table1_report_means_over_seeds_and_marks_the_controls() -> None:
     report = table1_report(rows, wall_s=12.0, ran=2)
     assert "The 4 runs took 40 s of training" in report
     assert "trained 2 of them in 12 s" in report
+
+
+def fail_on_seed_1(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
+    """A runner whose run of seed 1 breaks in the worker, after the settings were checked."""
+    if spec.seed == 1:
+        raise RuntimeError("broken in the worker")
+    return execute(spec, tensorboard_log, hyperparams)
+
+
+def test_a_failed_run_does_not_lose_the_others(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    specs = [RunSpec("CartPole-v1", "rpg", seed, timesteps=200) for seed in range(3)]
+    logs: list[str] = []
+    with pytest.raises(RuntimeError, match="1 of 3 runs failed") as failure:
+        run_sweep(specs, path, workers=1, log=logs.append, runner=fail_on_seed_1)
+    assert '"seed":1' in str(failure.value)
+    assert any(line.startswith("FAILED CartPole-v1 eps=0.0 rpg seed=1") for line in logs)
+    assert sorted(r["seed"] for r in read_results(path)) == ["0", "2"]  # both written, and kept
+
+
+def test_bad_sweeps_fail_before_any_run(tmp_path: Path) -> None:
+    # Position is not an index of CartPole's Box observation: found while checking, nothing trained.
+    bad = RunSpec("CartPole-v1", "bonn", 0, acquisition_cost=0.5, low_level=("position",), timesteps=200)
+    with pytest.raises(ValueError, match=r"bonn on CartPole-v1 .* cannot be built"):
+        check_specs([bad])
+    good = RunSpec("CartPole-v1", "rpg", 0, timesteps=200)
+    with pytest.raises(ValueError, match="cannot be built"):
+        run_sweep([good, bad], tmp_path / "runs.csv", workers=1, log=lambda _: None)
+    assert not read_results(tmp_path / "runs.csv")
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        run_sweep([good], tmp_path / "runs.csv", workers=0, log=lambda _: None)
+    with pytest.raises(ValueError, match="seeds must be >= 1"):
+        run_pareto(seeds=0, out=tmp_path)
+    with pytest.raises(ValueError, match="must be an epsilon"):
+        table1_rows(["CartPole-v0:abc"])
+
+
+def test_controls_of_a_run_with_a_low_level_can_be_swept() -> None:
+    row = {"key": RunSpec("Rooms2x2-v0", "bonn", 0, 1.0, 0.25, ("position",)).key, "obs_fraction": "0.2"}
+    controls = control_specs([row])
+    assert {c.low_level for c in controls} == {("position",)}
+    assert len(dict.fromkeys(controls)) == 2  # hashable, as a sweep needs

@@ -51,6 +51,15 @@ def test_rpg_through_the_console_script(tmp_path: Path) -> None:
         (["train", "--algo", "bonn", "--env", "CartPole-v1", "--timesteps", "1.5e2x"], "not a number of steps"),
         (["benchmark", "pareto", "--timesteps", "2.5"], "whole number"),
         (["eval", "missing.zip", "--env", "CartPole-v1"], "missing.zip"),
+        (["--threads", "0", "train", "--algo", "rpg", "--env", "CartPole-v1"], "--threads: must be >= 1, got 0"),
+        (["train", "--algo", "rpg", "--env", "CartPole-v1", "--eval-episodes", "-1"], "must be >= 0, got -1"),
+        (["benchmark", "table1", "--workers", "0"], "--workers: must be >= 1"),
+        (["benchmark", "table1", "--seeds", "two"], "not a whole number: 'two'"),
+        (["benchmark", "table1", "--rows", "CartPole-v0:abc"], "must be an epsilon"),
+        (
+            ["benchmark", "pareto", "--env", "CartPole-v0", "--timesteps", "200", "--out", "/nonexistent-dir"],
+            "cannot be built",
+        ),
     ],
 )
 def test_bad_input_is_a_clear_error(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
@@ -69,6 +78,9 @@ def test_hyperparams_in_rl_zoo_format(tmp_path: Path) -> None:
     assert params == {"n_timesteps": 2e5, "policy": "BonnPolicy", "n_envs": 4, "learning_rate": 0.02,
                       "policy_kwargs": {"n_gru": 7, "option_model": "linear"}}  # fmt: skip
     assert load_hyperparams("bonn", "Unknown-v0", tmp_path) == {}
+    assert load_hyperparams("rpg", "CartPole-v1", tmp_path) == {}  # a folder without rpg.yml: the defaults
+    with pytest.raises(FileNotFoundError, match=r"no hyperparameter file or folder .*typo\.yml"):
+        load_hyperparams("bonn", "CartPole-v1", tmp_path / "typo.yml")
     (tmp_path / "rpg.yml").write_text("CartPole-v1:\n  learning_rate: lin_0.02\n")
     schedule = load_hyperparams("rpg", "CartPole-v1", tmp_path)["learning_rate"]
     assert schedule(1.0) == pytest.approx(0.02)

@@ -223,7 +223,7 @@ def test_maze_request_limit() -> None:
     small = maze_request_limit(size=2, episodes=50)
     assert small["share_at_junctions"] == 0.0
     assert 0.0 < small["requests_per_step"] <= 1 / 2  # one request, then at least 2 steps to the next room
-    # The default maze leaves room for the targets: <= 30% of steps, >= 70% at junctions.
+    # The default maze leaves room for the maze's targets (benchmarks/README.md): <= 30% of steps, >= 70% at junctions.
     limit = maze_request_limit(size=5, episodes=300)
     assert limit["requests_per_step"] < 0.3
     assert limit["share_at_junctions"] > 0.7
