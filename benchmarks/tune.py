@@ -11,7 +11,6 @@ were measured.
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import time
 import warnings
@@ -21,7 +20,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_bonn.cli import _policy_kwargs, make_env_source, parse_schedule, train
+from sb3_bonn.cli import make_env_source, parse_low_level, parse_setting, step_count, train
 from sb3_bonn.common.evaluation import evaluate
 
 
@@ -45,40 +44,29 @@ class Progress(BaseCallback):
         return True
 
 
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: a Python literal, a ``dict(...)``, or the text itself (``lin_0.03``)."""
-    if text.startswith("dict("):
-        return _policy_kwargs(text)
-    try:
-        return ast.literal_eval(text)
-    except (ValueError, SyntaxError):
-        return text
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algo", choices=["bonn", "rpg"], required=True)
     parser.add_argument("--env", required=True)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--timesteps", type=float, required=True)
+    parser.add_argument("--timesteps", type=step_count, required=True)
     parser.add_argument("--epsilon", type=float, default=0.0)
     parser.add_argument("--acquisition-cost", type=float)
     parser.add_argument("--low-level", nargs="+")
-    parser.add_argument("--every", type=int, default=100_000)
+    parser.add_argument("--every", type=step_count, default=100_000)
     parser.add_argument("--save", help="where to save the trained model (.zip), for `sb3-bonn analyze`")
-    parser.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE", help="constructor keywords to change")
+    parser.add_argument("--set", nargs="*", type=parse_setting, default=[], metavar="NAME=VALUE",
+                        help="constructor keywords to change (as `sb3-bonn train --set`)")  # fmt: skip
     args = parser.parse_args()
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")
 
-    overrides = {name: parse_value(value) for name, value in (item.split("=", 1) for item in args.set)}
-    if "learning_rate" in overrides:
-        overrides["learning_rate"] = parse_schedule(overrides["learning_rate"])
-    print(f"{args.algo} on {args.env}, seed {args.seed}, changed: {json.dumps(args.set)}", flush=True)
+    overrides = dict(args.set)
+    print(f"{args.algo} on {args.env}, seed {args.seed}, changed: {overrides}", flush=True)
     start = time.perf_counter()
     model = train(
-        args.algo, args.env, timesteps=int(args.timesteps), seed=args.seed, acquisition_cost=args.acquisition_cost,
-        low_level=args.low_level, epsilon=args.epsilon, overrides=overrides, callback=Progress(args.every),
+        args.algo, args.env, timesteps=args.timesteps, seed=args.seed, acquisition_cost=args.acquisition_cost,
+        low_level=parse_low_level(args.low_level), epsilon=args.epsilon, overrides=overrides, callback=Progress(args.every),
     )  # fmt: skip
     if args.save:
         model.save(args.save)

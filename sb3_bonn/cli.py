@@ -98,6 +98,22 @@ def count(minimum: int) -> Callable[[str], int]:
     return parse
 
 
+def parse_setting(text: str) -> tuple[str, Any]:
+    """
+    A ``--set NAME=VALUE`` item: a constructor keyword and its value, a Python literal, a
+    ``dict(...)`` as in the YAML files' ``policy_kwargs``, or else the text itself (``lin_0.03``).
+    """
+    name, sep, value = text.partition("=")
+    if not sep or not name.isidentifier():
+        raise argparse.ArgumentTypeError(f"a setting is NAME=VALUE with NAME a keyword, got {text!r}")
+    if value.startswith("dict("):
+        return name, _policy_kwargs(value)
+    try:
+        return name, ast.literal_eval(value)
+    except (ValueError, SyntaxError):
+        return name, value
+
+
 def _literal(node: ast.expr) -> Any:
     """A value of an rl-zoo3 ``policy_kwargs`` string: literals, ``dict(...)`` and ``nn.<Module>`` names."""
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
@@ -246,7 +262,7 @@ def build(
     elif acquisition_cost is not None or low_level is not None:
         raise ValueError("--acquisition-cost and --low-level are for BONN: the other algorithms observe everything")
     params.update({k: v for k, v in flags.items() if v is not None})
-    overrides = dict(overrides or {})
+    overrides = {k: parse_schedule(v) if k in SCHEDULED else v for k, v in (overrides or {}).items()}
     if "policy_kwargs" in overrides:
         overrides["policy_kwargs"] = {**params.get("policy_kwargs", {}), **overrides["policy_kwargs"]}
     params.update(overrides)
@@ -314,6 +330,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--hyperparams", help="a YAML file or a folder of <algo>.yml (default: benchmarks/hyperparams)")
     tr.add_argument("--eval-episodes", type=count(0), default=100, help="episodes of the final evaluation (0: none)")
     tr.add_argument("--progress-bar", action="store_true")
+    tr.add_argument("--set", nargs="+", type=parse_setting, default=[], metavar="NAME=VALUE",
+                    help="constructor keywords over the file's (policy_kwargs=dict(...) merged into the file's)")  # fmt: skip
 
     ev = sub.add_parser("eval", help="evaluate a saved model")
     ev.add_argument("path", help="a model saved by `sb3-bonn train --save`")
@@ -395,6 +413,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 n_envs=args.n_envs,
                 tensorboard_log=args.tensorboard_log,
                 hyperparams=args.hyperparams,
+                overrides=dict(args.set),
                 progress_bar=args.progress_bar,
             )
             print(f"trained {args.algo} on {args.env}: {model.num_timesteps} steps in {time.perf_counter() - start:.1f} s")

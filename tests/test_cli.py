@@ -14,10 +14,14 @@ def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[
     path = tmp_path / "bonn.zip"
     main(["train", "--algo", "bonn", "--env", "CartPole-v1", "--acquisition-cost", "0.25", "--low-level", "0", "2",
           "--n-envs", "2", "--timesteps", "4e2", "--seed", "0", "--save", str(path), "--eval-episodes", "2",
-          "--tensorboard-log", str(tmp_path / "tb")])  # fmt: skip
+          "--tensorboard-log", str(tmp_path / "tb"), "--set", "gamma=0.9", "learning_rate=lin_0.02",
+          "policy_kwargs=dict(n_gru=7)"])  # fmt: skip
     out = capsys.readouterr().out
     assert "obs_fraction" in out
     model = BONN.load(path)
+    assert model.gamma == 0.9
+    assert model.learning_rate(0.5) == pytest.approx(0.01)  # the decaying rate, half-way
+    assert model.policy.n_gru == 7
     assert model.acquisition_cost == 0.25
     assert model.low_level == [0, 2]
     assert model.n_envs == 2
@@ -51,6 +55,7 @@ def test_rpg_through_the_console_script(tmp_path: Path) -> None:
         (["train", "--algo", "bonn", "--env", "CartPole-v1", "--timesteps", "1.5e2x"], "not a number of steps"),
         (["benchmark", "pareto", "--timesteps", "2.5"], "whole number"),
         (["eval", "missing.zip", "--env", "CartPole-v1"], "missing.zip"),
+        (["train", "--algo", "rpg", "--env", "CartPole-v1", "--set", "gamma"], "NAME=VALUE with NAME a keyword"),
         (["--threads", "0", "train", "--algo", "rpg", "--env", "CartPole-v1"], "--threads: must be >= 1, got 0"),
         (["train", "--algo", "rpg", "--env", "CartPole-v1", "--eval-episodes", "-1"], "must be >= 0, got -1"),
         (["benchmark", "table1", "--workers", "0"], "--workers: must be >= 1"),
@@ -129,3 +134,13 @@ def test_lunar_lander_blind_with_noise(tmp_path: Path, capsys: pytest.CaptureFix
     model = BONN.load(path)
     assert model.observation_space["y"].shape == (8,)  # blind: the whole observation is y
     assert model.action_space.nvec.tolist() == [2, 4]
+
+
+def test_tuning_script_takes_indices_and_settings(tmp_path: Path) -> None:
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "tune.py"
+    out = subprocess.run([sys.executable, str(script), "--algo", "bonn", "--env", "CartPole-v1", "--timesteps", "3e2",
+                          "--every", "100", "--low-level", "0", "2", "--set", "gamma=0.9", "--save", str(tmp_path / "m.zip")],
+                         check=True, capture_output=True, text=True).stdout  # fmt: skip
+    assert "changed: {'gamma': 0.9}" in out
+    assert json.loads(out.split("EVAL after", 1)[1].split(": ", 1)[1])["obs_fraction"] <= 1.0
+    assert BONN.load(tmp_path / "m.zip").low_level == [0, 2]  # indices, not the strings "0", "2"

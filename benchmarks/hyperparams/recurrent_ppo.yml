@@ -1,6 +1,6 @@
 # sb3-contrib RecurrentPPO, the peer a user would pick instead, on the full observation.
-# rl-zoo3 format; CartPole from rl-zoo3's ppo_lstm settings for CartPoleNoVel-v1 (without the
-# observation normalisation and with the default activation).
+# Laid out as rl-zoo3's files; CartPole from rl-zoo3's ppo_lstm settings for CartPoleNoVel-v1
+# (without the observation normalisation and with the default activation).
 CartPole-v0:
   n_timesteps: !!float 1e5
   policy: 'MlpLstmPolicy'

@@ -1,5 +1,6 @@
-# R-PG hyperparameters, rl-zoo3 format: one entry per environment id. Constructor keywords of
-# sb3_bonn.RPG; policy_kwargs as a "dict(...)" string.
+# R-PG hyperparameters, laid out as rl-zoo3's files: one entry per environment id, constructor
+# keywords of sb3_bonn.RPG, n_timesteps and policy as in rl-zoo3, policy_kwargs as a "dict(...)"
+# string; and `variants`, which only sb3-bonn reads (see README.md).
 CartPole-v0:
   n_timesteps: !!float 5e5
   policy: 'GruPolicy'
