@@ -305,11 +305,20 @@ def test_discrete_options_change_only_on_acquisitions_and_are_logged() -> None:
     logged = model.logger.name_to_value
     chosen = index[mask & (sigma == 1)]
     assert logged["rollout/options_used"] == len(th.unique(chosen))
-    # The index term joins the log-probability only where an option was drawn.
+    # The index term joins the log-probability only where an option was drawn (equation (5)):
+    # against the same policy with the index scores zeroed (a uniform index, log 1/4), the
+    # log-probabilities differ by sigma * (log softmax(scores)[index] + log 4), and nowhere else.
+    policy = model.policy
     with th.no_grad():
-        scores = model.policy._option_scores(model.policy.x_net(batch.observations["x"]),
-                                             model.policy.y_net(batch.observations["y"]))  # fmt: skip
-    assert scores.shape[-1] == 4
+        scores = policy._option_scores(policy.x_net(batch.observations["x"]), policy.y_net(batch.observations["y"]))
+        log_p_index = th.log_softmax(scores, -1).gather(-1, index.clamp(min=0).unsqueeze(-1)).squeeze(-1)
+        drawn = policy.evaluate_episodes(batch.observations, batch.actions).log_prob
+        for p in policy.option_score.parameters():
+            p.zero_()
+        uniform = policy.evaluate_episodes(batch.observations, batch.actions).log_prob
+    by_hand = sigma * (log_p_index + np.log(4))
+    assert int((mask & (sigma == 1)).sum()) > 0
+    np.testing.assert_allclose((drawn - uniform)[mask].numpy(), by_hand[mask].numpy(), atol=1e-5)
     with pytest.raises(ValueError, match="n_options"):
         make("bonn", policy_kwargs=dict(n_options=0))
 

@@ -7,7 +7,8 @@ import pytest
 import torch as th
 
 from sb3_bonn import BONN
-from sb3_bonn.cli import load_hyperparams, main, parse_low_level
+from sb3_bonn.cli import load_hyperparams, main, make_env_source, parse_low_level
+from sb3_bonn.common.wrappers import ActionNoiseWrapper
 
 
 def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -130,7 +131,10 @@ def test_lunar_lander_blind_with_noise(tmp_path: Path, capsys: pytest.CaptureFix
           "--seed", "0", "--save", str(path), "--eval-episodes", "0"])  # fmt: skip
     main(["eval", str(path), "--env", "LunarLander-v3", "--epsilon", "0.25", "--episodes", "2", "--json", "--seed", "0"])
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert result["length_mean"] > 0
+    assert result["length_mean"] > 20  # a falling lander takes tens of steps
+    noisy = make_env_source("LunarLander-v3", 0.25)()  # what --epsilon trains and evaluates on
+    assert isinstance(noisy, ActionNoiseWrapper)
+    assert noisy.epsilon == 0.25
     model = BONN.load(path)
     assert model.observation_space["y"].shape == (8,)  # blind: the whole observation is y
     assert model.action_space.nvec.tolist() == [2, 4]

@@ -74,8 +74,12 @@ def test_recurrent_predict_contract(algo: str) -> None:
     one, _ = model.predict(single, deterministic=True)
     assert one.shape == env.action_space.shape
     # SB3's evaluate_policy runs the recurrent contract unchanged.
-    mean, _ = evaluate_policy(model, env, n_eval_episodes=3)
-    assert mean > 0
+    rewards, lengths = evaluate_policy(model, env, n_eval_episodes=3, return_episode_rewards=True)
+    assert len(rewards) == 3
+    for reward, length in zip(rewards, lengths, strict=True):
+        # Whole episodes; CartPole's 1 a step, less 0.5 for each acquisition (R-PG pays nothing).
+        assert length >= 8
+        assert reward == length if algo == "GruPolicy" else 0.5 * length <= reward <= length
 
 
 def test_policies_reject_wrong_spaces_and_sizes() -> None:

@@ -78,6 +78,11 @@ def test_terminated_and_truncated_pass_through() -> None:
     assert terminated
     assert not truncated
     assert steps < 200
+    # ...and a time limit's truncation, beneath the wrapper, passes through as truncation.
+    env = AcquisitionWrapper(gym.make("CartPole-v0", max_episode_steps=3), acquisition_cost=0.5)
+    env.reset(seed=0)
+    flags = [env.step(np.array([1, i % 2]))[2:4] for i in range(3)]
+    assert flags == [(False, False), (False, False), (False, True)]
 
 
 @pytest.mark.parametrize(
