@@ -5,13 +5,13 @@ from gymnasium.envs.registration import register, registry
 from sb3_bonn_envs.limits import full_knowledge_return, maze_request_limit, room_tour_return
 from sb3_bonn_envs.maze import OracleMazeEnv
 from sb3_bonn_envs.noise import noisy_action
-from sb3_bonn_envs.rooms import RoomsEnv
+from sb3_bonn_envs.rooms import HORIZON, RoomsEnv
 
 # id, entry point, default kwargs, time limit (None: the environment keeps its own).
 CONFIGURATIONS = [
-    ("Rooms-v0", "sb3_bonn_envs.rooms:RoomsEnv", {}, 300),
-    ("Rooms2x2-v0", "sb3_bonn_envs.rooms:RoomsEnv", {"k": 2}, 300),
-    ("Rooms3x3-v0", "sb3_bonn_envs.rooms:RoomsEnv", {"k": 3}, 300),
+    ("Rooms-v0", "sb3_bonn_envs.rooms:RoomsEnv", {}, HORIZON),
+    ("Rooms2x2-v0", "sb3_bonn_envs.rooms:RoomsEnv", {"k": 2}, HORIZON),
+    ("Rooms3x3-v0", "sb3_bonn_envs.rooms:RoomsEnv", {"k": 3}, HORIZON),
     ("OracleMaze-v0", "sb3_bonn_envs.maze:OracleMazeEnv", {}, None),
 ]
 

@@ -15,9 +15,7 @@ from functools import cache
 import numpy as np
 
 from sb3_bonn_envs.maze import OracleMazeEnv, cell_kind, next_action
-from sb3_bonn_envs.rooms import DOOR, GOAL_REWARD, ROOM, STEP_REWARD, RoomsEnv
-
-HORIZON = 300
+from sb3_bonn_envs.rooms import DOOR, GOAL_REWARD, HORIZON, ROOM, STEP_REWARD, RoomsEnv
 
 
 def full_knowledge_return(k: int, epsilon: float = 0.0, horizon: int = HORIZON) -> float:

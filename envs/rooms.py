@@ -13,6 +13,7 @@ from sb3_bonn_envs.rendering import RENDER_MODES, check_render_mode, text_to_rgb
 
 ROOM = 5  # cells per side of a room
 DOOR = ROOM // 2  # doors sit at the midpoint of a wall
+HORIZON = 300  # the registered time limit (the authors' code)
 MOVES = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)])  # up, down, left, right
 GOAL_REWARD = 20.0
 STEP_REWARD = -1.0
@@ -148,13 +149,19 @@ class RoomsEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         return None
 
 
+def map_cell(cell: tuple[int, int]) -> tuple[int, int]:
+    """Where a cell ``(row, col)`` of the rooms is on the text map, which has walls between rooms."""
+    return cell[0] + cell[0] // ROOM + 1, cell[1] + cell[1] // ROOM + 1
+
+
 def render_text(env: RoomsEnv) -> str:
     """The map as text: ``A`` agent, ``G`` goal, ``#`` walls, doors as gaps."""
     n = env.size
     grid = [["#"] * (n + env.k + 1) for _ in range(n + env.k + 1)]
     for row in range(n):
         for col in range(n):
-            grid[row + row // ROOM + 1][col + col // ROOM + 1] = "."
+            r, c = map_cell((row, col))
+            grid[r][c] = "."
     for i in range(env.k):
         for j in range(env.k):
             top, left = i * (ROOM + 1), j * (ROOM + 1)
@@ -162,6 +169,7 @@ def render_text(env: RoomsEnv) -> str:
                 grid[top][left + 1 + DOOR] = "."
             if j > 0:
                 grid[top + 1 + DOOR][left] = "."
-    for (row, col), mark in ((env.goal, "G"), (env.cell, "A")):  # the agent is drawn over the goal
-        grid[row + row // ROOM + 1][col + col // ROOM + 1] = mark
+    for cell, mark in ((env.goal, "G"), (env.cell, "A")):  # the agent is drawn over the goal
+        r, c = map_cell(cell)
+        grid[r][c] = mark
     return "\n".join("".join(line) for line in grid) + "\n"

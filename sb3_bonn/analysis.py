@@ -16,6 +16,7 @@ import torch as th
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EnvSource
 from sb3_bonn_envs.maze import CELL_KINDS, cell_kind
+from sb3_bonn_envs.rooms import ROOM, map_cell
 
 
 @dataclass
@@ -183,10 +184,10 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
     return stats
 
 
-def goal_direction(step: Step, room_size: int = 5) -> str:
+def goal_direction(step: Step) -> str:
     """Where the goal lies from the agent's room: ``here``, or a compass direction (``N``, ``SE``, ...)."""
     assert step.room is not None
-    gi, gj = step.goal[0] // room_size, step.goal[1] // room_size
+    gi, gj = step.goal[0] // ROOM, step.goal[1] // ROOM
     di, dj = np.sign(gi - step.room[0]), np.sign(gj - step.room[1])
     return {(-1, 0): "N", (1, 0): "S", (0, -1): "W", (0, 1): "E", (-1, -1): "NW", (-1, 1): "NE",
             (1, -1): "SW", (1, 1): "SE"}.get((int(di), int(dj)), "here")  # fmt: skip
@@ -244,11 +245,6 @@ def plot_trajectories(
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return {"episodes": len(episodes), "marked_points": marked}
-
-
-def rooms_map_cell(cell: tuple[int, int]) -> tuple[int, int]:
-    """Where a rooms cell is on the map of :func:`rooms_walls`, which draws the walls between rooms."""
-    return cell[0] + cell[0] // 5 + 1, cell[1] + cell[1] // 5 + 1
 
 
 def rooms_walls(k: int) -> np.ndarray:
@@ -365,7 +361,7 @@ def analyze(
 
         walls = rooms_walls(getattr(gym.make(env_id).unwrapped, "k", 3))
         numbers["figure"] = plot_trajectories(
-            recorded[:drawn], walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=rooms_map_cell
+            recorded[:drawn], walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=map_cell
         )
     strict = {k: None if isinstance(v, float) and np.isnan(v) else v for k, v in numbers.items()}  # NaN is not JSON
     (out / f"{kind}.json").write_text(json.dumps(strict, indent=2, default=float))

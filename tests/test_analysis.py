@@ -15,12 +15,12 @@ from sb3_bonn.analysis import (
     option_statistics,
     plot_trajectories,
     record_episodes,
-    rooms_map_cell,
     rooms_walls,
 )
 from sb3_bonn.cli import main
 from sb3_bonn_envs import OracleMazeEnv, RoomsEnv, maze_request_limit
 from sb3_bonn_envs.maze import cell_kind, plan
+from sb3_bonn_envs.rooms import map_cell
 
 RIGHT, DOWN = 3, 1
 
@@ -143,12 +143,12 @@ def test_trajectory_figure_marks_every_acquisition(tmp_path: Path) -> None:
     assert all(1 <= len(e.steps) <= 40 for e in episodes)
     acquisitions = sum(s.acquired for e in episodes for s in e.steps)
     assert all(s.option is not None for e in episodes for s in e.steps if s.acquired)
-    drawn = plot_trajectories(episodes, rooms_walls(2), tmp_path / "t.png", "test", to_map=rooms_map_cell)
+    drawn = plot_trajectories(episodes, rooms_walls(2), tmp_path / "t.png", "test", to_map=map_cell)
     assert drawn["marked_points"] == acquisitions
     assert (tmp_path / "t.png").stat().st_size > 0
     walls = rooms_walls(2)
-    assert not walls[rooms_map_cell((0, 0))]
-    assert not walls[rooms_map_cell((9, 9))]
+    assert not walls[map_cell((0, 0))]
+    assert not walls[map_cell((9, 9))]
 
 
 def test_analyze_command_writes_figure_and_numbers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
