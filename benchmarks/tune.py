@@ -21,6 +21,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_bonn.cli import make_env_source, parse_low_level, parse_setting, step_count, train
+from sb3_bonn.common.episodic import obs_fraction
 from sb3_bonn.common.evaluation import evaluate
 
 
@@ -39,7 +40,7 @@ class Progress(BaseCallback):
             line = f"{model.num_timesteps} steps, {time.perf_counter() - self.start:.0f} s: reward {reward:.2f}"
             acquisitions = getattr(model, "ep_acquisition_buffer", None)
             if acquisitions:
-                line += f", obs {sum(a for a, _ in acquisitions) / sum(n for _, n in acquisitions):.3f}"
+                line += f", obs {obs_fraction(*zip(*acquisitions, strict=True)):.3f}"
             print(line, flush=True)
         return True
 

@@ -11,7 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
-from sb3_bonn.common.episodic import step_mean, vectorize
+from sb3_bonn.common.episodic import EpisodeTally, obs_fraction, step_mean, vectorize
 
 
 def collect(model) -> None:
@@ -202,6 +202,18 @@ def test_cost_warmup_scales_lambda() -> None:
     delayed.cost_warmup = 0.0  # a delay alone: free, then the full cost at once
     delayed._current_progress_remaining = 0.79
     assert delayed.current_acquisition_cost() == 0.5
+
+
+def test_obs_fraction_is_the_mean_over_episodes() -> None:
+    # 1 of 2 steps and 1 of 8: (0.5 + 0.125) / 2, not the pooled 2 / 10.
+    assert obs_fraction(np.array([1, 1]), np.array([2, 8])) == pytest.approx(0.3125)
+    tally = EpisodeTally(2)
+    tally.add(slice(None), np.array([1.0, -1.0]), np.array([1, 0]))
+    tally.add(1, 5.0, 1)
+    assert tally.close(1) == (4.0, 1.0, 2)
+    tally.add(slice(None), np.array([2.0, 3.0]), np.array([0, 1]))
+    assert tally.close(0) == (3.0, 1.0, 2)
+    assert tally.close(1) == (3.0, 1.0, 1)  # started again at 0 after its close
 
 
 def test_step_mean_weighs_every_recorded_step_the_same() -> None:

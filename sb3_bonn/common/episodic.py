@@ -38,6 +38,43 @@ def step_mean(values: th.Tensor, mask: th.Tensor) -> th.Tensor:
     return (values * mask).sum() / mask.sum()
 
 
+def obs_fraction(acquisitions: np.ndarray, lengths: np.ndarray) -> float:
+    """
+    The paper's ``%obs`` (Section 5): acquisitions / steps of each episode, averaged over the
+    episodes (the authors' definition), for the evaluation and the training logs alike.
+
+    :param acquisitions: acquisitions of each episode.
+    :param lengths: steps of each episode.
+    """
+    return float((np.asarray(acquisitions, dtype=float) / np.asarray(lengths)).mean())
+
+
+class EpisodeTally:
+    """
+    The task return, acquisitions and length of the episode running in each environment, for
+    the statistics the paper reports; one home for the training rollouts and the evaluation.
+
+    :param n_envs: environments.
+    """
+
+    def __init__(self, n_envs: int) -> None:
+        self.task_return = np.zeros(n_envs)
+        self.acquired = np.zeros(n_envs)
+        self.length = np.zeros(n_envs, dtype=np.int64)
+
+    def add(self, idx: int | slice, task_reward: Any, acquired: Any) -> None:
+        """One step in the environments ``idx``."""
+        self.task_return[idx] += task_reward
+        self.acquired[idx] += acquired
+        self.length[idx] += 1
+
+    def close(self, idx: int) -> tuple[float, float, int]:
+        """The finished episode of environment ``idx`` (task return, acquisitions, length); the next starts at 0."""
+        episode = float(self.task_return[idx]), float(self.acquired[idx]), int(self.length[idx])
+        self.task_return[idx] = self.acquired[idx] = self.length[idx] = 0
+        return episode
+
+
 def vectorize(
     env: EnvSource,
     n_envs: int = 1,
@@ -228,9 +265,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         state = self.policy.initial_state(n_envs)
         recording = np.arange(n_envs) < n_rollout_steps
         n_started = int(recording.sum())
-        task_return = np.zeros(n_envs)
-        acquired = np.zeros(n_envs)
-        length = np.zeros(n_envs, dtype=np.int64)
+        tally = EpisodeTally(n_envs)
         while recording.any():
             with th.no_grad():
                 actions_t, log_probs_t, state = self.policy.step(obs_as_tensor(obs, self.device), state)  # type: ignore[arg-type]
@@ -242,18 +277,16 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
                 return False
             task_rewards = np.array([info.get("task_reward", r) for info, r in zip(infos, rewards, strict=True)])
             rollout_buffer.add(obs, actions, rewards, task_rewards, log_probs_t.cpu().numpy())  # type: ignore[arg-type]
-            task_return += task_rewards
-            acquired += self.policy.acquisitions(actions)
-            length += 1
+            tally.add(slice(None), task_rewards, self.policy.acquisitions(actions))
             for idx in np.flatnonzero(dones):
+                task_return, acquired, length = tally.close(idx)
                 if recording[idx]:
                     rollout_buffer.end_episode(idx)
-                    self.ep_info_buffer.extend([{"r": task_return[idx], "l": int(length[idx])}])  # type: ignore[union-attr]
-                    self.ep_acquisition_buffer.append((float(acquired[idx]), int(length[idx])))
+                    self.ep_info_buffer.extend([{"r": task_return, "l": length}])  # type: ignore[union-attr]
+                    self.ep_acquisition_buffer.append((acquired, length))
                     self._episode_num += 1
                     recording[idx] = n_started < n_rollout_steps
                     n_started += int(recording[idx])
-                task_return[idx] = acquired[idx] = length[idx] = 0
             if dones.any():
                 state = self.policy.reset_state(state, th.as_tensor(dones, device=self.device))
             obs = new_obs
@@ -335,7 +368,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         if self.ep_acquisition_buffer:
             acquired = np.array([a for a, _ in self.ep_acquisition_buffer])
             lengths = np.array([n for _, n in self.ep_acquisition_buffer])
-            self.logger.record("rollout/acquisition_rate", float(acquired.sum() / lengths.sum()))
+            self.logger.record("rollout/acquisition_rate", obs_fraction(acquired, lengths))
             self.logger.record("rollout/ep_acquisitions_mean", safe_mean(acquired))
         super().dump_logs(iteration)
 

@@ -9,7 +9,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, vectorize
+from sb3_bonn.common.episodic import EnvSource, EpisodeTally, EpisodicPolicyGradient, obs_fraction, vectorize
 
 
 def evaluate(
@@ -46,25 +46,21 @@ def evaluate(
         vec_env = model.prepare_env(env, n_envs=n_envs, seed=seed)
     else:
         vec_env = vectorize(env, n_envs=n_envs, seed=seed)
-    n = vec_env.num_envs
-    task_return, acquired, length = np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
+    tally = EpisodeTally(vec_env.num_envs)
     episodes: list[tuple[float, float, int]] = []
 
     def on_step(local: dict[str, Any], _: dict[str, Any]) -> None:
         i, info = local["i"], local["info"]
-        task_return[i] += info.get("task_reward", local["reward"])
-        acquired[i] += info.get("acquired", 1)
-        length[i] += 1
+        tally.add(i, info.get("task_reward", local["reward"]), info.get("acquired", 1))
         if local["done"]:
-            episodes.append((float(task_return[i]), float(acquired[i]), int(length[i])))
-            task_return[i] = acquired[i] = length[i] = 0
+            episodes.append(tally.close(i))
 
     evaluate_policy(model, vec_env, n_eval_episodes, deterministic=deterministic, callback=on_step, warn=False)
     rewards, acquisitions, lengths = (np.array(column) for column in zip(*episodes, strict=True))
     return {
         "reward_mean": float(rewards.mean()),
         "reward_std": float(rewards.std()),
-        "obs_fraction": float((acquisitions / lengths).mean()),
+        "obs_fraction": obs_fraction(acquisitions, lengths),
         "acquisitions_mean": float(acquisitions.mean()),
         "length_mean": float(lengths.mean()),
     }
