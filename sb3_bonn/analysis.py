@@ -128,6 +128,8 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
     ``alone_right_<kind>`` the mean probability that the actor would have taken the planner's
     action there without asking (:meth:`~sb3_bonn.BonnPolicy.action_probs_without_y`): whether
     a request was needed.
+
+    :param episodes: recorded episodes (:func:`record_episodes`).
     """
     lengths, acquisitions, entries = [], 0, 0
     at_junction, junction_steps, n_steps = 0, 0, 0
@@ -260,7 +262,12 @@ def rooms_walls(k: int) -> np.ndarray:
 def plot_tsne(episodes: Sequence[Episode], path: Path, seed: int = 0) -> dict[str, Any]:
     """
     The option vectors computed at acquisitions, embedded in 2-D by scikit-learn's t-SNE,
-    coloured by where the goal lies from the agent's room (Figure tsne). Returns the data drawn.
+    coloured by where the goal lies from the agent's room (Figure tsne).
+
+    :param episodes: recorded rooms episodes (:func:`record_episodes` with the option vectors).
+    :param path: the PNG to write.
+    :param seed: t-SNE's seed.
+    :return: the numbers drawn: points, labels and how well the vectors tell the goal's direction.
     """
     from sklearn.manifold import TSNE
 

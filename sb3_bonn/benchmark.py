@@ -309,7 +309,13 @@ def table1_rows(selection: Sequence[str] | None = None) -> list[tuple[str, float
 
 
 def table1_specs(rows: Sequence[tuple[str, float]], seeds: int, timesteps: int | None = None) -> list[RunSpec]:
-    """The learned runs of Table 1 (R-PG, BONN, and RecurrentPPO beside them) for ``rows``."""
+    """
+    The learned runs of Table 1 (R-PG, BONN, and RecurrentPPO beside them) for ``rows``.
+
+    :param rows: ``(env, epsilon)`` rows (:func:`table1_rows`).
+    :param seeds: seeds ``0 .. seeds - 1`` of every run.
+    :param timesteps: override every run's budget (``None``: the files').
+    """
     specs = []
     for env, eps in rows:
         for seed in range(seeds):
@@ -324,6 +330,8 @@ def control_specs(bonn_rows: Iterable[dict[str, str]]) -> list[RunSpec]:
     """
     The controls of each finished BONN run: the same architecture and budget with the learned
     gate replaced by a coin, and by a fixed period, acquiring at the rate BONN was measured at.
+
+    :param bonn_rows: the results-file rows of finished BONN runs.
     """
     specs = []
     for r in bonn_rows:

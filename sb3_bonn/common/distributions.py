@@ -11,37 +11,67 @@ import torch.nn.functional as F
 
 
 def sample_categorical(logits: th.Tensor, deterministic: bool) -> th.Tensor:
-    """Draw from ``softmax(logits)`` over the last axis of a ``(n, K)`` tensor (its mode if deterministic)."""
+    """
+    Draw from ``softmax(logits)`` over the last axis of a ``(n, K)`` tensor (its mode if deterministic).
+
+    :param logits: ``(n, K)`` unnormalised log-probabilities.
+    :param deterministic: take the most likely choice instead of sampling.
+    """
     if deterministic:
         return logits.argmax(dim=-1)
     return th.multinomial(th.softmax(logits, dim=-1), 1).squeeze(-1)
 
 
 def categorical_log_prob(logits: th.Tensor, choice: th.Tensor) -> th.Tensor:
-    """Log-probability of ``choice`` under ``softmax(logits)``, over the last axis."""
+    """
+    Log-probability of ``choice`` under ``softmax(logits)``, over the last axis.
+
+    :param logits: ``(..., K)`` unnormalised log-probabilities.
+    :param choice: ``(...)`` int64 indices in ``[0, K)``.
+    """
     return F.log_softmax(logits, dim=-1).gather(-1, choice.unsqueeze(-1)).squeeze(-1)
 
 
 def categorical_log_prob_entropy(logits: th.Tensor, choice: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-    """Log-probability of ``choice`` under ``softmax(logits)`` and the entropy, over the last axis."""
+    """
+    Log-probability of ``choice`` under ``softmax(logits)`` and the entropy, over the last axis.
+
+    :param logits: ``(..., K)`` unnormalised log-probabilities.
+    :param choice: ``(...)`` int64 indices in ``[0, K)``.
+    """
     log_p = F.log_softmax(logits, dim=-1)
     entropy = -(log_p.exp() * log_p).sum(dim=-1)
     return log_p.gather(-1, choice.unsqueeze(-1)).squeeze(-1), entropy
 
 
 def sample_bernoulli(logit: th.Tensor, deterministic: bool) -> th.Tensor:
-    """Draw ``sigma ~ Bernoulli(sigmoid(logit))`` as int64 (``sigma = 1`` iff ``logit > 0`` if deterministic)."""
+    """
+    Draw ``sigma ~ Bernoulli(sigmoid(logit))`` as int64 (``sigma = 1`` iff ``logit > 0`` if deterministic).
+
+    :param logit: the log-odds of ``sigma = 1``.
+    :param deterministic: take the more likely value instead of sampling.
+    """
     if deterministic:
         return (logit > 0).long()
     return (th.rand_like(logit) < th.sigmoid(logit)).long()
 
 
 def bernoulli_log_prob(logit: th.Tensor, choice: th.Tensor) -> th.Tensor:
-    """Log-probability of ``choice`` in {0, 1} under ``Bernoulli(sigmoid(logit))``."""
+    """
+    Log-probability of ``choice`` in {0, 1} under ``Bernoulli(sigmoid(logit))``.
+
+    :param logit: the log-odds of ``1``.
+    :param choice: 0 or 1, the shape of ``logit``.
+    """
     return F.logsigmoid(th.where(choice.bool(), logit, -logit))
 
 
 def bernoulli_log_prob_entropy(logit: th.Tensor, choice: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-    """Log-probability of ``choice`` in {0, 1} under ``Bernoulli(sigmoid(logit))`` and the entropy."""
+    """
+    Log-probability of ``choice`` in {0, 1} under ``Bernoulli(sigmoid(logit))`` and the entropy.
+
+    :param logit: the log-odds of ``1``.
+    :param choice: 0 or 1, the shape of ``logit``.
+    """
     entropy = F.softplus(logit) - th.sigmoid(logit) * logit
     return bernoulli_log_prob(logit, choice), entropy

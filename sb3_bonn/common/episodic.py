@@ -85,6 +85,12 @@ def vectorize(
     """
     An id or a function making an environment (``n_envs`` copies), a plain environment (one), or
     a ``VecEnv`` (as it is), as a monitored ``VecEnv``; ``wrapper_class`` goes around each copy.
+
+    :param env: the environment source.
+    :param n_envs: copies of an id or of a function.
+    :param seed: the environments' seed.
+    :param wrapper_class: a wrapper around each copy (not around a ``VecEnv``).
+    :param verbose: SB3's verbosity, for the wrapping of a plain environment.
     """
     if isinstance(env, VecEnv):
         return env

@@ -16,8 +16,10 @@ class RPG(EpisodicPolicyGradient):
     full observation at every step. It is the reference BONN is compared to: the same update,
     the whole observation always, no acquisition cost.
 
-    Its constructor keywords are those of
-    :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient`.
+    :param policy: ``"GruPolicy"`` or a policy class.
+    :param env: an environment id, an environment or a ``VecEnv``.
+    :param kwargs: the keywords of :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient`
+        (``learning_rate``, ``n_episodes``, ``gamma``, ``baseline``, ``policy_kwargs``, ...).
     """
 
     policy: GruPolicy  # type: ignore[assignment]
