@@ -11,62 +11,44 @@ a stopped sweep started again skips the runs already in the CSV.
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 from pathlib import Path
 
-from sb3_bonn.benchmark import RunSpec, group, machine_description, run_sweep
+from sb3_bonn.benchmark import RunSpec, group, read_results, run_sweep, table1_report
+from sb3_bonn.cli import count, step_count
 
 RESULTS = Path(__file__).parent / "results"
 ENV_ID = "CartPole-v0"
-ROWS = [("rpg", None, "reward >= 195 (paper: 200)"),
-        ("bonn", 0.5, "reward >= 195 at obs_fraction <= 0.10 (paper: 199.7 at 0.06)")]  # fmt: skip
-
-
-def mean_std(values: list[float]) -> str:
-    return f"{statistics.mean(values):.4g} +- {statistics.pstdev(values):.2g}"
+# The first target of the project, looser than the paper's row: reward and obs (None: any).
+TARGETS = {("rpg", ""): (195.0, None), ("bonn", "0.5"): (195.0, 0.10)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--timesteps", type=int, help="override the hyperparameter files' n_timesteps")
+    parser.add_argument("--seeds", type=count(1), default=5)
+    parser.add_argument("--workers", type=count(1), default=2)
+    parser.add_argument("--timesteps", type=step_count, help="override the hyperparameter files' n_timesteps")
     parser.add_argument("--out", default=str(RESULTS / "cartpole"), help="prefix of the .csv and .md written")
     args = parser.parse_args()
 
     specs = [
-        RunSpec(ENV_ID, algo, seed, acquisition_cost=cost, timesteps=args.timesteps)
+        RunSpec(ENV_ID, algo, seed, acquisition_cost=float(cost) if cost else None, timesteps=args.timesteps)
         for seed in range(args.seeds)
-        for algo, cost, _ in ROWS
+        for algo, cost in TARGETS
     ]
     out = Path(args.out)
+    before = len(read_results(out.with_suffix(".csv")))
     start = time.perf_counter()
     rows = run_sweep(specs, out.with_suffix(".csv"), workers=args.workers)
-    wall = time.perf_counter() - start
-
-    lines = [
-        f"CartPole-v0, blind; {args.seeds} seeds, 100 stochastic episodes each, the deterministic policy beside; "
-        f"this sweep took {wall:.0f} s for {len(specs)} runs with {args.workers} workers on {machine_description()} "
-        "(runs finished by an earlier sweep are not counted).",
-        "",
-        "| algo | lambda | reward | obs_fraction | det. reward | det. obs_fraction | steps | wall s / run | target |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    by_algo = group(rows, "algo")
-    for algo, cost, target in ROWS:
-        rs = by_algo.get((algo,), [])
-        if not rs:
-            continue
-
-        def col(name: str, rs: list[dict[str, str]] = rs) -> list[float]:
-            return [float(r[name]) for r in rs]
-
-        lines.append(
-            f"| {algo} | {cost if cost is not None else '-'} | {mean_std(col('reward_mean'))} | "
-            f"{mean_std(col('obs_fraction'))} | {mean_std(col('det_reward_mean'))} | {mean_std(col('det_obs_fraction'))} | "
-            f"{statistics.mean(col('timesteps')):.0f} | {statistics.mean(col('wall_s')):.0f} | {target} |"
-        )
+    ran = len(read_results(out.with_suffix(".csv"))) - before
+    lines = [table1_report(rows, time.perf_counter() - start, ran), "Against the first target:", ""]
+    for (algo, cost), rs in group(rows, "algo", "lambda").items():
+        reward = sum(float(r["reward_mean"]) for r in rs) / len(rs)
+        obs = sum(float(r["obs_fraction"]) for r in rs) / len(rs)
+        min_reward, max_obs = TARGETS[(algo, cost)]
+        met = reward >= min_reward and (max_obs is None or obs <= max_obs)
+        target = f"reward >= {min_reward}" + (f" at obs <= {max_obs}" if max_obs is not None else "")
+        lines.append(f"- {algo} {cost or '-'}: {reward:.1f} at {obs:.3f} ({target}): {'met' if met else 'not met'}")
     lines += ["", "Per seed (stochastic): " + "; ".join(
         f"{r['algo']} s{r['seed']} {float(r['reward_mean']):.1f} @ {float(r['obs_fraction']):.3f}"
         for r in sorted(rows, key=lambda r: (r["algo"], int(r["seed"])))
