@@ -291,6 +291,10 @@ def test_wrapped_environments_are_used_as_they_are() -> None:
         (lambda: BONN("BonnPolicy", "CartPole-v1", cost_delay=0.6, cost_warmup=0.6), ValueError, "cost_delay"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", gate_ent_coef=-1.0), ValueError, "gate_ent_coef"),
         (lambda: RPG("GruPolicy", "CartPole-v1", gamma=1.5), ValueError, "gamma"),
+        (lambda: RPG("GruPolicy", "CartPole-v1", ent_coef=-0.1), ValueError, "ent_coef and vf_coef must be >= 0"),
+        (lambda: RPG("GruPolicy", "CartPole-v1", learning_rate=0.0), ValueError, "learning_rate must be > 0"),
+        (lambda: RPG("GruPolicy", gym.make("CartPole-v1"), n_envs=8), ValueError, "this environment is 1"),
+        (lambda: RPG("GruPolicy", make_vec_env("CartPole-v1", n_envs=2), n_envs=4), ValueError, "this environment is 2"),
     ],
 )
 def test_bad_input(build, error, match) -> None:

@@ -191,6 +191,16 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             raise ValueError(f"n_envs must be >= 1, got {n_envs}")
         if max_grad_norm is not None and max_grad_norm <= 0:
             raise ValueError(f"max_grad_norm must be > 0 or None, got {max_grad_norm}")
+        if ent_coef < 0 or vf_coef < 0:
+            raise ValueError(f"ent_coef and vf_coef must be >= 0, got {ent_coef} and {vf_coef}")
+        if not callable(learning_rate) and learning_rate <= 0:
+            raise ValueError(f"learning_rate must be > 0, got {learning_rate}")
+        copies = env.num_envs if isinstance(env, VecEnv) else 1 if isinstance(env, gym.Env) else n_envs
+        if n_envs > 1 and copies != n_envs:
+            raise ValueError(
+                f"n_envs={n_envs} makes copies of an id or a function; this environment is {copies}: "
+                "pass an id, or a VecEnv of n_envs environments"
+            )
         self.moving_average = MovingAverageBaseline(baseline_rate)
         if env is not None:
             env = self.prepare_env(env, n_envs=n_envs, seed=seed)
