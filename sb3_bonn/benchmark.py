@@ -449,7 +449,8 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
     lines += ["", f"The {len(results)} runs took {run_seconds:.0f} s of training in all (one core each), "
                   f"on {machine_description()}."]  # fmt: skip
     if wall_s is not None:
-        lines.append(f"The sweep that wrote this report trained {ran} of them in {wall_s:.0f} s of wall time.")
+        trained = f"trained {ran} of them" if ran is not None else "ran"
+        lines.append(f"The sweep that wrote this report {trained} in {wall_s:.0f} s of wall time.")
     return "\n".join(lines) + "\n"
 
 
@@ -489,14 +490,27 @@ def run_table1(
     out = Path(out)
     name = "table1_quick" if quick else "table1"
     start = time.perf_counter()
-    before = len(read_results(out / f"{name}.csv"))
-    learned = run_sweep(table1_specs(selected, seeds, timesteps), out / f"{name}.csv", workers, tensorboard_log, log=log)
-    controls = run_sweep(control_specs(r for r in learned if r["algo"] == "bonn"), out / f"{name}.csv", workers,
-                         tensorboard_log, log=log)  # fmt: skip
+    results = out / f"{name}.csv"
+    before = len(read_results(results))
+    failures: list[str] = []
+
+    def sweep(specs: list[RunSpec]) -> list[dict[str, str]]:
+        """The finished rows of ``specs``; a failed run is kept for the end, the rest go on."""
+        try:
+            run_sweep(specs, results, workers, tensorboard_log, log=log)
+        except RuntimeError as error:
+            failures.append(str(error))
+        keys = {s.key for s in specs}
+        return [r for r in read_results(results) if r["key"] in keys]
+
+    learned = sweep(table1_specs(selected, seeds, timesteps))
+    controls = sweep(control_specs(r for r in learned if r["algo"] == "bonn"))
     report = out / f"{name}.md"
-    ran = len(read_results(out / f"{name}.csv")) - before
+    ran = len(read_results(results)) - before
     report.write_text(table1_report(learned + controls, time.perf_counter() - start, ran))
-    log(f"wrote {out / f'{name}.csv'} and {report}")
+    log(f"wrote {results} and {report}")
+    if failures:
+        raise RuntimeError("\n".join(failures))
     return report
 
 

@@ -98,6 +98,13 @@ def count(minimum: int) -> Callable[[str], int]:
     return parse
 
 
+# Keywords with a flag of their own: they choose the file's variant and the evaluation, so a
+# ``--set`` of them would train one setting under the name of another.
+FLAGGED = {"acquisition_cost": "--acquisition-cost", "low_level": "--low-level", "seed": "--seed", "n_envs": "--n-envs",
+           "tensorboard_log": "--tensorboard-log", "n_timesteps": "--timesteps", "policy": "the file's policy",
+           "epsilon": "--epsilon"}  # fmt: skip
+
+
 def parse_setting(text: str) -> tuple[str, Any]:
     """
     A ``--set NAME=VALUE`` item: a constructor keyword and its value, a Python literal, a
@@ -106,6 +113,8 @@ def parse_setting(text: str) -> tuple[str, Any]:
     name, sep, value = text.partition("=")
     if not sep or not name.isidentifier():
         raise argparse.ArgumentTypeError(f"a setting is NAME=VALUE with NAME a keyword, got {text!r}")
+    if name in FLAGGED:
+        raise argparse.ArgumentTypeError(f"{name} is not a --set keyword: use {FLAGGED[name]}")
     if value.startswith("dict("):
         return name, _policy_kwargs(value)
     try:
@@ -365,7 +374,7 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--env", default=None, help="environment id (default: Rooms3x3-v0, or OracleMaze-v0 for maze)")
     an.add_argument("--epsilon", type=float, default=0.0)
     an.add_argument("--episodes", type=count(1), default=200, help="episodes recorded: the numbers are over all of them")
-    an.add_argument("--drawn", type=count(0), default=4, help="episodes drawn on the trajectories figure (the maze: 1)")
+    an.add_argument("--drawn", type=count(1), default=4, help="episodes drawn on the trajectories figure (the maze: 1)")
     an.add_argument("--seed", type=int, default=0)
     an.add_argument("--out", default="analysis", help="folder of the PNG and JSON written")
     return parser
@@ -438,7 +447,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             numbers = analyze(args.kind, args.path, env, episodes=args.episodes, epsilon=args.epsilon, out=args.out,
                               seed=args.seed, drawn=args.drawn)  # fmt: skip
             print(json.dumps(numbers, indent=2, default=float))
-    except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError, gym.error.Error) as error:
+    except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError, RuntimeError, gym.error.Error) as error:
         print(f"sb3-bonn: error: {error}", file=sys.stderr)
         raise SystemExit(2) from error
 

@@ -57,6 +57,7 @@ def test_rpg_through_the_console_script(tmp_path: Path) -> None:
         (["benchmark", "pareto", "--timesteps", "2.5"], "whole number"),
         (["eval", "missing.zip", "--env", "CartPole-v1"], "missing.zip"),
         (["train", "--algo", "rpg", "--env", "CartPole-v1", "--set", "gamma"], "NAME=VALUE with NAME a keyword"),
+        (["train", "--algo", "bonn", "--env", "CartPole-v1", "--set", "acquisition_cost=1"], "use --acquisition-cost"),
         (["--threads", "0", "train", "--algo", "rpg", "--env", "CartPole-v1"], "--threads: must be >= 1, got 0"),
         (["train", "--algo", "rpg", "--env", "CartPole-v1", "--eval-episodes", "-1"], "must be >= 0, got -1"),
         (["benchmark", "table1", "--workers", "0"], "--workers: must be >= 1"),

@@ -145,7 +145,9 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
     :param ent_coef: weight of the entropy bonus.
     :param vf_coef: weight of the value loss (``baseline="value"``).
     :param max_grad_norm: clip the gradient to this global norm (``None``: no clipping).
-    :param n_envs: number of parallel environments when ``env`` is an id.
+    :param n_envs: number of parallel environments when ``env`` is an id or a function; a
+        ``VecEnv`` given as it is must hold that many when ``n_envs > 1``, and a plain
+        environment is one.
     :param stats_window_size: number of episodes the ``rollout/`` statistics average over.
     :param tensorboard_log: TensorBoard log folder (``None``: no logging).
     :param policy_kwargs: keyword arguments of the policy.
