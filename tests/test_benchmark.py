@@ -157,3 +157,27 @@ def test_controls_of_a_run_with_a_low_level_can_be_swept() -> None:
     controls = control_specs([row])
     assert {c.low_level for c in controls} == {("position",)}
     assert len(dict.fromkeys(controls)) == 2  # hashable, as a sweep needs
+
+
+def test_table1_with_a_failed_run_writes_what_finished_then_raises(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sb3_bonn.benchmark as benchmark
+
+    def fake_sweep(specs, results, *args, **kwargs):  # every run but R-PG finishes, instantly
+        for spec in specs:
+            if spec.algo != "rpg":
+                row = dict.fromkeys(FIELDS, "1")
+                row.update(key=spec.key, env=spec.env, epsilon=spec.epsilon, algo=spec.label, seed=spec.seed,
+                           low_level="", obs_fraction="0.25", **{"lambda": spec.acquisition_cost or ""})  # fmt: skip
+                benchmark._append(Path(results), row)
+        if any(spec.algo == "rpg" for spec in specs):
+            raise RuntimeError("1 of 4 runs failed")
+
+    monkeypatch.setattr(benchmark, "run_sweep", fake_sweep)
+    with pytest.raises(RuntimeError, match="1 of 4 runs failed"):
+        benchmark.run_table1(seeds=1, rows=["CartPole-v0:0.25"], out=tmp_path, log=lambda _: None)
+    labels = sorted(r["algo"] for r in read_results(tmp_path / "table1.csv"))
+    # The controls of both BONN runs ran after the failure, and the report holds every finished run.
+    assert labels == ["bonn", "bonn", "bonn-coin", "bonn-coin", "bonn-periodic", "bonn-periodic", "recurrent_ppo"]
+    report = (tmp_path / "table1.md").read_text()
+    assert "| bonn-coin | 0.5 |" in report
+    assert "| rpg |" not in report
