@@ -13,10 +13,11 @@ CartPole-v0:
   baseline: 'moving_average'
   max_grad_norm: 1.0
   policy_kwargs: "dict(n_x=5, n_y=5, n_gru=5, option_model='gru')"
-  # Settings for one setting of the runs (benchmarks/README.md): at epsilon 0.25 and lambda 1 the
-  # acquisitions die before they are useful unless lambda is warmed up (162.2 at 19% obs, seed 0).
+  # At lambda 1 the acquisitions can die before they are useful unless lambda is warmed up: at
+  # epsilon 0.25 on seed 0 (24.6 without, 162.2 at 19% obs with), and at epsilon 0 on 2 of the 5
+  # seeds of the Table 1 sweep (41.3 and 42.0, no acquisitions left; benchmarks/README.md).
   variants:
-    - when: {epsilon: 0.25, acquisition_cost: 1.0}
+    - when: {acquisition_cost: 1.0}
       n_timesteps: !!float 4.5e6
       cost_warmup: 0.5
 
