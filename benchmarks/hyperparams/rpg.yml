@@ -10,6 +10,10 @@ CartPole-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=16, n_gru=16)"
+  # With epsilon 0.25 the 0.5 M steps end short (190.9 over 5 seeds); 1 M: 194.3 (benchmarks/README.md).
+  variants:
+    - when: {epsilon: 0.25}
+      n_timesteps: !!float 1e6
 
 # Measured on seed 0 (benchmarks/README.md): -3.63 on 100 episodes after 10 M steps, at the
 # current-room limit (-4.18). The 5-seed Table 1 runs are still to come.
