@@ -22,7 +22,7 @@ from pathlib import Path
 import torch as th
 
 from sb3_bonn.benchmark import machine_description
-from sb3_bonn.cli import train
+from sb3_bonn.cli import count, step_count, train
 
 
 def updates_per_second(env_id: str, n_envs: int, timesteps: int) -> tuple[float, float]:
@@ -36,10 +36,10 @@ def updates_per_second(env_id: str, n_envs: int, timesteps: int) -> tuple[float,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=["CartPole-v0", "Rooms3x3-v0"])
-    parser.add_argument("--n-envs", nargs="+", type=int, default=[8, 32])
-    parser.add_argument("--base", type=int, default=8, help="the number of environments the ratios are to")
-    parser.add_argument("--timesteps", type=int, default=200_000)
-    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--n-envs", nargs="+", type=count(1), default=[8, 32])
+    parser.add_argument("--base", type=count(1), default=8, help="the number of environments the ratios are to")
+    parser.add_argument("--timesteps", type=step_count, default=200_000)
+    parser.add_argument("--rounds", type=count(1), default=2)
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "envs_speed.json"))
     args = parser.parse_args()
     if args.base not in args.n_envs:
