@@ -20,7 +20,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_bonn.cli import make_env_source, parse_low_level, parse_setting, step_count, train
+from sb3_bonn.cli import count, make_env_source, parse_low_level, parse_setting, step_count, train
 from sb3_bonn.common.episodic import obs_fraction
 from sb3_bonn.common.evaluation import evaluate
 
@@ -54,6 +54,7 @@ def main() -> None:
     parser.add_argument("--epsilon", type=float, default=0.0)
     parser.add_argument("--acquisition-cost", type=float)
     parser.add_argument("--low-level", nargs="+")
+    parser.add_argument("--n-envs", type=count(1), help="parallel environments (default: the file's n_envs)")
     parser.add_argument("--every", type=step_count, default=100_000)
     parser.add_argument("--save", help="where to save the trained model (.zip), for `sb3-bonn analyze`")
     parser.add_argument("--set", nargs="*", type=parse_setting, default=[], metavar="NAME=VALUE",
@@ -67,7 +68,8 @@ def main() -> None:
     start = time.perf_counter()
     model = train(
         args.algo, args.env, timesteps=args.timesteps, seed=args.seed, acquisition_cost=args.acquisition_cost,
-        low_level=parse_low_level(args.low_level), epsilon=args.epsilon, overrides=overrides, callback=Progress(args.every),
+        low_level=parse_low_level(args.low_level), epsilon=args.epsilon, n_envs=args.n_envs, overrides=overrides,
+        callback=Progress(args.every),
     )  # fmt: skip
     if args.save:
         model.save(args.save)

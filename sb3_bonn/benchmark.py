@@ -207,7 +207,8 @@ def run_sweep(
     todo = [s for s in dict.fromkeys(specs) if s.key not in done]
     total = len(set(specs))
     workers = workers or os.cpu_count() or 1
-    log(f"{total - len(todo)} of {total} runs already in {results}; {len(todo)} to go with {workers} workers")
+    plural = "s" * (workers != 1)
+    log(f"{total - len(todo)} of {total} runs already in {results}; {len(todo)} to go with {workers} worker{plural}")
     check_specs(todo, hyperparams)
     results.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
