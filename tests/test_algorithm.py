@@ -11,7 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
-from sb3_bonn.common.episodic import EpisodeTally, obs_fraction, step_mean, vectorize
+from sb3_bonn.common.episodic import EpisodeTally, EpisodeVecEnv, obs_fraction, step_mean, vectorize
 
 
 def collect(model) -> None:
@@ -364,3 +364,21 @@ def test_vectorize_never_asks_for_rendering() -> None:
     vec_env = vectorize("LunarLander-v3", n_envs=2, seed=0)
     assert [env.unwrapped.render_mode for env in vec_env.envs] == [None, None]
     assert vectorize(vec_env) is vec_env
+
+
+def test_vectorize_copies_each_steps_infos() -> None:
+    # The infos are copied dict by dict, not deep-copied: a caller's infos still do not change
+    # with the next step, and the episode end still carries SB3's keys.
+    vec_env = vectorize("CartPole-v1", n_envs=2, seed=0)
+    assert isinstance(vec_env, EpisodeVecEnv)
+    vec_env.reset()
+    _, _, _, infos = vec_env.step(np.zeros(2, dtype=np.int64))
+    assert all(a is not b for a, b in zip(infos, vec_env.buf_infos, strict=True))
+    infos[0]["mark"] = 1
+    assert "mark" not in vec_env.buf_infos[0]
+    for _ in range(500):
+        _, _, dones, infos = vec_env.step(np.zeros(2, dtype=np.int64))
+        if dones.any():
+            break
+    assert dones.any()
+    assert "terminal_observation" in infos[int(np.flatnonzero(dones)[0])]

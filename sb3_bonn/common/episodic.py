@@ -16,7 +16,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.common.utils import check_for_correct_spaces, obs_as_tensor, safe_mean
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
@@ -75,6 +75,28 @@ class EpisodeTally:
         return episode
 
 
+class _StepInfos(list):  # type: ignore[type-arg]
+    """
+    A ``DummyVecEnv``'s per-step info dicts, whose deep copy is a copy of each dict.
+
+    ``DummyVecEnv.step_wait`` returns ``deepcopy(self.buf_infos)``: on these small environments
+    that deep copy took a third of the training time. Each step puts a new dict from the
+    environment in the list, so copying the dicts keeps what the deep copy is for (the caller's
+    infos are not changed by later steps) unless an environment mutates the values it returned.
+    """
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> list[dict[str, Any]]:
+        return [dict(info) for info in self]
+
+
+class EpisodeVecEnv(DummyVecEnv):
+    """SB3's ``DummyVecEnv``, returning each step's infos as copies of the dicts (:class:`_StepInfos`)."""
+
+    def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
+        super().__init__(env_fns)
+        self.buf_infos = _StepInfos(self.buf_infos)
+
+
 def vectorize(
     env: EnvSource,
     n_envs: int = 1,
@@ -98,7 +120,9 @@ def vectorize(
         # make_vec_env asks an id for rgb_array rendering by default; training never renders, and
         # an unrendered LunarLander keeps every engine particle alive, slowing its physics ~10x.
         env_kwargs = {"render_mode": None} if isinstance(env, str) else None
-        return make_vec_env(env, n_envs=n_envs, seed=seed, wrapper_class=wrapper_class, env_kwargs=env_kwargs)
+        return make_vec_env(
+            env, n_envs=n_envs, seed=seed, wrapper_class=wrapper_class, env_kwargs=env_kwargs, vec_env_cls=EpisodeVecEnv
+        )
     vec_env = BaseAlgorithm._wrap_env(wrapper_class(env) if wrapper_class else env, verbose)
     if seed is not None:
         vec_env.seed(seed)
