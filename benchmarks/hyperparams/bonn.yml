@@ -21,14 +21,18 @@ CartPole-v0:
       n_timesteps: !!float 4.5e6
       cost_warmup: 0.5
 
-# Measured on seed 0, lambda 1, blind (benchmarks/README.md): -7.72 at 34% obs after 10 M steps
-# (paper: -7.4 at 36%). The 5-seed Table 1 runs are still to come.
+# Lambda held at 0 for the first quarter (the task is learned with y free), then raised over
+# 7 M steps: -6.9 at 28% obs after 20 M steps on seed 1 (paper: -7.4 at 36%), where the earlier
+# warm-up alone (-7.72 at 34% after 10 M steps on seed 0) let the acquisitions die on seed 1
+# and, with 32 environments, on seed 0 (benchmarks/README.md). 32 environments: the same
+# updates in about half the wall time.
 Rooms3x3-v0:
-  n_timesteps: !!float 1e7
+  n_timesteps: !!float 2e7
   policy: 'BonnPolicy'
-  n_envs: 8
+  n_envs: 32
   acquisition_cost: 1.0
-  cost_warmup: 0.5
+  cost_delay: 0.25
+  cost_warmup: 0.35
   n_episodes: 32
   learning_rate: 0.003
   gamma: 0.99
@@ -36,10 +40,12 @@ Rooms3x3-v0:
   policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
   # With x = position the actor can wander without y, and the acquisitions die before the goal
   # is found unless lambda rises over most of a longer run: -5.25 at 19% obs, 1.01 acquisitions
-  # per room entered (seed 0, benchmarks/README.md).
+  # per room entered (seed 0, 8 environments, benchmarks/README.md).
   variants:
     - when: {low_level: [position]}
       n_timesteps: !!float 2.5e7
+      n_envs: 8
+      cost_delay: 0.0
       cost_warmup: 0.8
 
 # The settings of Rooms3x3-v0 on a 4 M step budget (benchmarks/README.md: the D-BONN runs).

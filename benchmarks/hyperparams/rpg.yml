@@ -16,11 +16,11 @@ CartPole-v0:
       n_timesteps: !!float 1e6
 
 # Measured on seed 0 (benchmarks/README.md): -3.63 on 100 episodes after 10 M steps, at the
-# current-room limit (-4.18). The 5-seed Table 1 runs are still to come.
+# current-room limit (-4.18), with 8 environments; 32 take half the wall for the same updates.
 Rooms3x3-v0:
   n_timesteps: !!float 1e7
   policy: 'GruPolicy'
-  n_envs: 8
+  n_envs: 32
   n_episodes: 32
   learning_rate: 0.003
   gamma: 0.99
