@@ -5,7 +5,7 @@ from gymnasium.envs.registration import register, registry
 from sb3_bonn_envs.limits import full_knowledge_return, maze_request_limit, room_tour_return
 from sb3_bonn_envs.maze import OracleMazeEnv
 from sb3_bonn_envs.noise import noisy_action
-from sb3_bonn_envs.rooms import HORIZON, RoomsEnv
+from sb3_bonn_envs.rooms import HORIZON, RoomsEnv, rooms_per_side
 
 # id, entry point, default kwargs, time limit (None: the environment keeps its own).
 CONFIGURATIONS = [
@@ -27,4 +27,5 @@ __all__ = [
     "maze_request_limit",
     "noisy_action",
     "room_tour_return",
+    "rooms_per_side",
 ]

@@ -149,6 +149,22 @@ class RoomsEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         return None
 
 
+def rooms_per_side(env_id: str) -> int:
+    """
+    ``k`` of a registered rooms environment (``k x k`` rooms), as the environment itself is built.
+
+    :param env_id: a registered id.
+    :raises ValueError: if the id is not a rooms environment.
+    """
+    env = gym.make(env_id)
+    try:
+        if not isinstance(env.unwrapped, RoomsEnv):
+            raise ValueError(f"{env_id} is not a rooms environment (k x k rooms): it has no rooms per side")
+        return env.unwrapped.k
+    finally:
+        env.close()
+
+
 def map_cell(cell: tuple[int, int]) -> tuple[int, int]:
     """Where a cell ``(row, col)`` of the rooms is on the text map, which has walls between rooms."""
     return cell[0] + cell[0] // ROOM + 1, cell[1] + cell[1] // ROOM + 1

@@ -16,7 +16,7 @@ import torch as th
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EnvSource
 from sb3_bonn_envs.maze import CELL_KINDS, cell_kind
-from sb3_bonn_envs.rooms import ROOM, map_cell
+from sb3_bonn_envs.rooms import ROOM, map_cell, rooms_per_side
 
 
 @dataclass
@@ -364,9 +364,7 @@ def analyze(
             recorded[:1], recorded[0].walls, out / "maze.png", "oracle maze: instruction requests"
         )
     else:
-        import gymnasium as gym
-
-        walls = rooms_walls(getattr(gym.make(env_id).unwrapped, "k", 3))
+        walls = rooms_walls(rooms_per_side(env_id))
         numbers["figure"] = plot_trajectories(
             recorded[:drawn], walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=map_cell
         )

@@ -353,19 +353,6 @@ def _mean_std(values: Sequence[float]) -> str:
     return f"{mean:.4g} ± {std:.2g}"
 
 
-def rooms_per_side(env_id: str) -> int:
-    """``k`` of a registered rooms environment (``k x k`` rooms), as the environment itself is built."""
-    import gymnasium as gym
-
-    import sb3_bonn_envs  # noqa: F401  (registers the ids)
-
-    env = gym.make(env_id)
-    try:
-        return int(env.unwrapped.k)  # type: ignore[attr-defined]
-    finally:
-        env.close()
-
-
 def table1_verdict(
     env: str, epsilon: float, algo: str, cost: float | None, reward: float, obs: float, bonn_reward: float | None = None
 ) -> str:
@@ -380,7 +367,7 @@ def table1_verdict(
 
     :param bonn_reward: the learned BONN's mean reward on the same row and lambda (controls).
     """
-    from sb3_bonn_envs import room_tour_return
+    from sb3_bonn_envs import room_tour_return, rooms_per_side
 
     if algo in (f"bonn-{c}" for c in CONTROLS):
         return "-" if bonn_reward is None else ("yes" if bonn_reward > reward else "no")
@@ -404,7 +391,7 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
     :param wall_s: the wall time of the sweep that wrote the report.
     :param ran: how many runs that sweep trained (the rest were in the file already).
     """
-    from sb3_bonn_envs import full_knowledge_return, room_tour_return
+    from sb3_bonn_envs import full_knowledge_return, room_tour_return, rooms_per_side
 
     lines = [
         "# Table 1, reproduced",

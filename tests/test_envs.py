@@ -14,6 +14,7 @@ from sb3_bonn_envs import (
     full_knowledge_return,
     maze_request_limit,
     room_tour_return,
+    rooms_per_side,
 )
 from sb3_bonn_envs.maze import bfs_distances, generate_maze, plan
 from sb3_bonn_envs.rooms import DOOR, MOVES, ROOM
@@ -227,3 +228,10 @@ def test_maze_request_limit() -> None:
     limit = maze_request_limit(size=5, episodes=300)
     assert limit["requests_per_step"] < 0.3
     assert limit["share_at_junctions"] > 0.7
+
+
+def test_rooms_per_side_reads_the_registered_k_and_refuses_other_environments() -> None:
+    assert [rooms_per_side(i) for i in ("Rooms2x2-v0", "Rooms3x3-v0", "Rooms-v0")] == [2, 3, 3]
+    for env_id in ("OracleMaze-v0", "CartPole-v1"):
+        with pytest.raises(ValueError, match="not a rooms environment"):
+            rooms_per_side(env_id)
