@@ -16,11 +16,12 @@ CartPole-v0:
       n_timesteps: !!float 1e6
 
 # Measured on seed 0 (benchmarks/README.md): -3.63 on 100 episodes after 10 M steps, at the
-# current-room limit (-4.18), with 8 environments; 32 take half the wall for the same updates.
+# current-room limit (-4.18). With 32 environments the same 10 M steps buy fewer updates once
+# the episodes' lengths spread (each update waits for its slowest episode): -13.5 on seed 0.
 Rooms3x3-v0:
   n_timesteps: !!float 1e7
   policy: 'GruPolicy'
-  n_envs: 32
+  n_envs: 8
   n_episodes: 32
   learning_rate: 0.003
   gamma: 0.99
