@@ -28,12 +28,15 @@ LunarLander-v3:
   ent_coef: 0.01
 
 # No rl-zoo3 entry: its Acrobot-v1 ppo_lstm settings (a sparse, long-horizon task), with the
-# Dict observation of the rooms.
+# Dict observation of the rooms, each rollout one minibatch, and a budget of about the wall time
+# of a BONN run (RecurrentPPO ran 286 steps/s here with 64-step minibatches, not learning by
+# 0.5 M steps; one 4096-step minibatch per epoch doubles its speed: benchmarks/README.md).
 Rooms3x3-v0:
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 5e5
   policy: 'MultiInputLstmPolicy'
   n_envs: 16
   n_steps: 256
+  batch_size: 4096
   gae_lambda: 0.94
   gamma: 0.99
   n_epochs: 4
