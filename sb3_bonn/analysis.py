@@ -351,6 +351,8 @@ def analyze(
     model = load_model(model_path)
     if not isinstance(model, BONN):
         raise ValueError(f"{model_path} is not a BONN model: only BONN has acquisitions and options to show")
+    # The rooms' map is read before any episode is recorded, so another environment fails at once.
+    walls = rooms_walls(rooms_per_side(env_id)) if kind == "trajectories" else None
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     recorded = record_episodes(model, make_env_source(env_id, epsilon), episodes, seed=seed)
@@ -364,7 +366,7 @@ def analyze(
             recorded[:1], recorded[0].walls, out / "maze.png", "oracle maze: instruction requests"
         )
     else:
-        walls = rooms_walls(rooms_per_side(env_id))
+        assert walls is not None
         numbers["figure"] = plot_trajectories(
             recorded[:drawn], walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=map_cell
         )

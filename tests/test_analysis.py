@@ -164,6 +164,11 @@ def test_analyze_command_writes_figure_and_numbers(tmp_path: Path, capsys: pytes
     assert numbers["acquisitions"] == sum(s.acquired for e in again for s in e.steps)
     assert numbers["figure"] == {"episodes": 2, "marked_points": sum(s.acquired for e in again[:2] for s in e.steps)}
     assert (tmp_path / "trajectories.png").exists()
+    capsys.readouterr()
+    with pytest.raises(SystemExit):  # refused before any episode is recorded or any file written
+        main(["analyze", "trajectories", str(path), "--env", "OracleMaze-v0", "--out", str(tmp_path / "maze")])
+    assert "OracleMaze-v0 is not a rooms environment" in capsys.readouterr().err
+    assert not (tmp_path / "maze").exists()
     main(["analyze", "tsne", str(path), "--env", "Rooms2x2-v0", "--episodes", "6", "--out", str(tmp_path)])
     tsne = json.loads((tmp_path / "tsne.json").read_text())
     assert tsne["figure"]["points"] == tsne["acquisitions"]
