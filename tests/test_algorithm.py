@@ -359,6 +359,15 @@ def test_control_gates_acquire_at_their_rate(gate: str) -> None:
         make("bonn", policy_kwargs=dict(gate=gate))
 
 
+def test_periodic_gate_keeps_its_exact_rate() -> None:
+    # A rate of 0.3 is not one look every round(1 / 0.3) = 3 steps (0.333) but intervals of
+    # 3, 3, 4: by hand, ceil((t + 1) * 0.3) > ceil(t * 0.3) at these steps.
+    policy = make("bonn", policy_kwargs=dict(gate="periodic", gate_rate=0.3)).policy
+    t = th.arange(40)
+    logit = policy._acquisition_logit(th.zeros(40, 3), t)
+    assert (logit > 0).nonzero().squeeze(-1).tolist() == [0, 3, 6, 10, 13, 16, 20, 23, 26, 30, 33, 36]
+
+
 def test_vectorize_never_asks_for_rendering() -> None:
     # An rgb_array LunarLander that is never rendered keeps its engine particles: it slows down.
     vec_env = vectorize("LunarLander-v3", n_envs=2, seed=0)

@@ -74,8 +74,11 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         options.
     :param gate: the acquisition model: ``"learned"`` (the paper's), or one of the two controls
         that show what learning *when* to acquire is worth: ``"coin"``, acquire with probability
-        ``gate_rate`` at every step, and ``"periodic"``, acquire at ``t = 0`` and then every
-        ``round(1 / gate_rate)`` steps. The rest of the model is trained as usual.
+        ``gate_rate`` at every step, and ``"periodic"``, a fixed schedule at exactly that rate:
+        acquire at step ``t`` when ``ceil((t + 1) * rate) > ceil(t * rate)``, so at ``t = 0`` and
+        then at intervals of ``floor(1 / rate)`` or ``ceil(1 / rate)`` steps (every 4 at 0.25;
+        4, 4, 4, 5, ... at 0.234). A rounded period would compare it at a different rate from the
+        learned gate's. The rest of the model is trained as usual.
     :param gate_rate: the acquisition rate of the control gates.
     :param use_sde: must be False.
     :param optimizer_class: the optimizer (Adam in the paper).
@@ -192,8 +195,10 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         if self.gate == "coin":
             rate = min(self.gate_rate, 1.0 - 1e-6)
             return th.full(shape, float(np.log(rate / (1.0 - rate))), device=decision_in.device)
-        period = max(1, round(1.0 / self.gate_rate))
-        return th.where(t.expand(shape) % period == 0, SURE, -SURE).to(decision_in.dtype)
+        # In float64, so that a rate of 1 / k gives exactly one acquisition every k steps.
+        t = t.expand(shape).to(th.float64)
+        due = th.ceil((t + 1) * self.gate_rate) > th.ceil(t * self.gate_rate)
+        return th.where(due, SURE, -SURE).to(decision_in.dtype)
 
     def _option(self, x_repr: th.Tensor, y_repr: th.Tensor, o_last: th.Tensor) -> th.Tensor:
         """The continuous option model: ``o_t = gru_opt([x_t, y_t], o_last)`` or ``tanh(W [x_t, y_t])``."""
