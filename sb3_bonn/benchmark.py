@@ -68,6 +68,24 @@ class RunSpec:
         """The algorithm's name in tables: ``bonn``, ``bonn-coin``, ``rpg``, ..."""
         return self.algo if self.gate == "learned" else f"{self.algo}-{self.gate}"
 
+    @property
+    def run_name(self) -> str:
+        """
+        The run's TensorBoard name, e.g. ``CartPole-v0_eps0.25_bonn-coin_lambda0.5_rate0.23_seed0``:
+        one folder per run, told apart by what it is rather than by the order the workers started
+        (SB3 appends ``_1``, or ``_2`` for a run trained again).
+        """
+        parts = [self.env, f"eps{self.epsilon:g}", self.label]
+        if self.acquisition_cost is not None:
+            parts.append(f"lambda{self.acquisition_cost:g}")
+        if self.low_level:
+            parts.append("x=" + "-".join(map(str, self.low_level)))
+        if self.gate_rate is not None:
+            parts.append(f"rate{self.gate_rate:g}")
+        if self.timesteps is not None:
+            parts.append(f"steps{self.timesteps}")
+        return "_".join([*parts, f"seed{self.seed}"])
+
 
 def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str | None = None) -> dict[str, Any]:
     """
@@ -85,7 +103,7 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")
     start = time.perf_counter()
-    model = train(**spec.model_kwargs(), tensorboard_log=tensorboard_log, hyperparams=hyperparams)
+    model = train(**spec.model_kwargs(), tensorboard_log=tensorboard_log, hyperparams=hyperparams, tb_log_name=spec.run_name)
     wall = time.perf_counter() - start
     env = make_env_source(spec.env, spec.epsilon)
     stochastic = evaluate(model, env, n_eval_episodes=EVAL_EPISODES, seed=10_000 + spec.seed)

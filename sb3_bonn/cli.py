@@ -284,17 +284,25 @@ def build(
     return cls(policy, vectorize(source, n_envs=params.pop("n_envs", 1), seed=seed), **params), n_timesteps
 
 
-def train(*args: Any, progress_bar: bool = False, callback: MaybeCallback = None, **kwargs: Any) -> BaseAlgorithm:
+def train(
+    *args: Any,
+    progress_bar: bool = False,
+    callback: MaybeCallback = None,
+    tb_log_name: str | None = None,
+    **kwargs: Any,
+) -> BaseAlgorithm:
     """
     Build a model with :func:`build` (``args`` and ``kwargs`` are its arguments) and train it
     for the steps that :func:`build` returns.
 
     :param progress_bar: show a progress bar.
     :param callback: SB3 callback(s) for ``learn``.
+    :param tb_log_name: the TensorBoard run's name (default: the algorithm's class name).
     :return: the trained model.
     """
     model, n_timesteps = build(*args, **kwargs)
-    return model.learn(n_timesteps, callback=callback, progress_bar=progress_bar)
+    name = {"tb_log_name": tb_log_name} if tb_log_name is not None else {}
+    return model.learn(n_timesteps, callback=callback, progress_bar=progress_bar, **name)
 
 
 def load_model(path: str | Path) -> BaseAlgorithm:

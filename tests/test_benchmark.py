@@ -22,7 +22,7 @@ from sb3_bonn.cli import main
 
 def test_table1_quick_runs_every_kind_of_row_and_resumes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["benchmark", "table1", "--quick", "--timesteps", "300", "--rows", "CartPole-v0:0.25", "--workers", "2",
-            "--out", str(tmp_path)]  # fmt: skip
+            "--out", str(tmp_path), "--tensorboard-log", str(tmp_path / "tb")]  # fmt: skip
     main(argv)
     out = capsys.readouterr().out
     rows = read_results(tmp_path / "table1_quick.csv")
@@ -34,8 +34,13 @@ def test_table1_quick_runs_every_kind_of_row_and_resumes(tmp_path: Path, capsys:
     assert "181.6 at 26%" in out  # the paper's value beside the measured one
     # The controls acquire at the rate BONN was measured at.
     bonn = {r["lambda"]: float(r["obs_fraction"]) for r in rows if r["algo"] == "bonn"}
-    for spec in control_specs(r for r in rows if r["algo"] == "bonn"):
+    controls = control_specs(r for r in rows if r["algo"] == "bonn")
+    for spec in controls:
         assert spec.gate_rate == pytest.approx(bonn[str(spec.acquisition_cost)], abs=1e-4)
+    # One TensorBoard folder per run, named by what it is, though two workers started them.
+    specs = table1_specs([("CartPole-v0", 0.25)], seeds=1, timesteps=300) + controls
+    assert sorted(p.name for p in (tmp_path / "tb").iterdir()) == sorted(f"{s.run_name}_1" for s in specs)
+    assert "CartPole-v0_eps0.25_bonn_lambda0.5_steps300_seed0_1" in {p.name for p in (tmp_path / "tb").iterdir()}
     # Started again, the sweep finds every run done: the learned runs, then the controls.
     main(argv)
     again = capsys.readouterr().out
