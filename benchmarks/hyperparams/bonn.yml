@@ -23,11 +23,11 @@ CartPole-v0:
 
 # Lambda held at 0 for the first quarter (the task is learned with y free), then raised over
 # 7 M steps: -6.2 at 45% obs over the 5 seeds (paper: -7.4 at 36%; seeds 2-4 ended at 45-60%,
-# seeds 2-3 still cutting their looks), where the earlier warm-up alone (-7.72 at 34% after
-# 10 M steps on seed 0) let the acquisitions die on seed 1 and, with 32 environments, on seed 0
-# (benchmarks/README.md). 32 environments: 20 M
-# steps in about 1,000 s; a step then buys fewer updates once the episodes' lengths spread, and
-# this schedule was checked with 32.
+# seeds 2-3 still cutting their looks; with 10 M more steps at lambda 1, seed 3 reached 28% and
+# seed 4 stayed at 44%), where the earlier warm-up alone (-7.72 at 34% after 10 M steps on
+# seed 0) let the acquisitions die on seed 1 and, with 32 environments, on seed 0
+# (benchmarks/README.md). 32 environments: 20 M steps in about 1,000 s; a step then buys fewer
+# updates once the episodes' lengths spread, and this schedule was checked with 32.
 Rooms3x3-v0:
   n_timesteps: !!float 2e7
   policy: 'BonnPolicy'
