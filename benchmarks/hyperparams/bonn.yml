@@ -21,20 +21,21 @@ CartPole-v0:
       n_timesteps: !!float 4.5e6
       cost_warmup: 0.5
 
-# Lambda held at 0 for the first quarter (the task is learned with y free), then raised over
-# 7 M steps: -6.2 at 45% obs over the 5 seeds (paper: -7.4 at 36%; seeds 2-4 ended at 45-60%,
-# seeds 2-3 still cutting their looks; with 10 M more steps at lambda 1, seed 3 reached 28% and
-# seed 4 stayed at 44%), where the earlier warm-up alone (-7.72 at 34% after 10 M steps on
-# seed 0) let the acquisitions die on seed 1 and, with 32 environments, on seed 0
-# (benchmarks/README.md). 32 environments: 20 M steps in about 1,000 s; a step then buys fewer
-# updates once the episodes' lengths spread, and this schedule was checked with 32.
+# Lambda held at 0 for the first 5 M steps (the task is learned with y free), raised over the
+# next 7 M, then 18 M steps at lambda 1. With 20 M steps (10 M at lambda 1) the 5 seeds ended at
+# -6.2 and 45% obs (paper: -7.4 at 36%), seeds 2-4 still cutting their looks; 10 M more steps at
+# lambda 1 took seed 3 from 60% to 28% and seed 4 from 52% to 44% (benchmarks/README.md). The
+# earlier warm-up alone (-7.72 at 34% after 10 M steps on seed 0) let the acquisitions die on
+# seed 1 and, with 32 environments, on seed 0. 32 environments: 30 M steps in about 1,650 s;
+# a step then buys fewer updates once the episodes' lengths spread, and this schedule was checked
+# with 32.
 Rooms3x3-v0:
-  n_timesteps: !!float 2e7
+  n_timesteps: !!float 3e7
   policy: 'BonnPolicy'
   n_envs: 32
   acquisition_cost: 1.0
-  cost_delay: 0.25
-  cost_warmup: 0.35
+  cost_delay: 0.166667
+  cost_warmup: 0.233333
   n_episodes: 32
   learning_rate: 0.003
   gamma: 0.99
