@@ -391,3 +391,58 @@ def test_vectorize_copies_each_steps_infos() -> None:
             break
     assert dones.any()
     assert "terminal_observation" in infos[int(np.flatnonzero(dones)[0])]
+
+
+def test_monitor_sees_the_task_reward_whatever_the_source() -> None:
+    # Always acquiring at lambda 0.5: SB3's episode statistics are CartPole's 1 a step, from an
+    # id and from a plain environment alike, not the budgeted 0.5 a step.
+    wrap = lambda env: AcquisitionWrapper(env, 0.5)  # noqa: E731
+    for source in ("CartPole-v1", gym.make("CartPole-v1")):
+        vec_env = vectorize(source, seed=0, wrapper_class=wrap)
+        vec_env.reset()
+        for _ in range(500):
+            _, rewards, dones, infos = vec_env.step(np.array([[1, 0]]))
+            assert rewards[0] == 0.5
+            if dones[0]:
+                break
+        assert infos[0]["episode"]["r"] == infos[0]["episode"]["l"] > 0
+
+
+def test_vectorize_seeds_a_vec_env() -> None:
+    first = [vectorize(make_vec_env("CartPole-v1", n_envs=2), seed=3).reset() for _ in range(2)]
+    np.testing.assert_array_equal(*first)
+
+
+@pytest.mark.parametrize("algo", ["bonn", "rpg"])
+def test_set_env_and_load_wrap_a_plain_environment(tmp_path: Path, algo: str) -> None:
+    model = make(algo, n_episodes=2, seed=0)
+    model.set_env(gym.make("CartPole-v1"))
+    model.learn(50)
+    model.save(tmp_path / "m.zip")
+    loaded = type(model).load(tmp_path / "m.zip", env="CartPole-v1", n_envs=3)
+    assert loaded.env.num_envs == 3  # load, unlike set_env, takes another number of copies
+    loaded.learn(50, reset_num_timesteps=False)
+    assert loaded.num_timesteps > model.num_timesteps
+
+
+def test_eval_callback_with_a_raw_environment_fails_before_training() -> None:
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    model = make("bonn", n_episodes=2, seed=0)
+    with pytest.raises(ValueError, match="prepare_env"):
+        model.learn(100, callback=EvalCallback(gym.make("CartPole-v1"), eval_freq=10))
+    assert model.num_timesteps == 0
+
+
+@pytest.mark.parametrize("algo", ["bonn", "rpg"])
+def test_a_policy_saved_alone_loads_and_acts_the_same(tmp_path: Path, algo: str) -> None:
+    model = make(algo, n_episodes=2, seed=0)
+    model.learn(50)
+    model.policy.save(tmp_path / "policy.pt")
+    loaded = type(model.policy).load(tmp_path / "policy.pt")
+    obs = model.env.reset()
+    actions, state = model.predict(obs, deterministic=True)
+    again, state_again = loaded.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(actions, again)
+    for a, b in zip(state, state_again, strict=True):
+        np.testing.assert_allclose(a, b)

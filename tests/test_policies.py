@@ -77,9 +77,10 @@ def test_recurrent_predict_contract(algo: str) -> None:
     rewards, lengths = evaluate_policy(model, env, n_eval_episodes=3, return_episode_rewards=True)
     assert len(rewards) == 3
     for reward, length in zip(rewards, lengths, strict=True):
-        # Whole episodes; CartPole's 1 a step, less 0.5 for each acquisition (R-PG pays nothing).
+        # Whole episodes, scored by the task's reward (CartPole's 1 a step): the Monitor sits
+        # under the acquisition wrapper, so BONN's costs are not in SB3's episode statistics.
         assert length >= 8
-        assert reward == length if algo == "GruPolicy" else 0.5 * length <= reward <= length
+        assert reward == length
 
 
 def test_policies_reject_wrong_spaces_and_sizes() -> None:

@@ -34,8 +34,9 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     ``relu(W_y y_t)`` (Section 5.1), each step is:
 
     - acquisition model: ``P(sigma_t = 1) = sigmoid(f_acq(h_{t-1}, x_t))``, ``f_acq`` linear
-      over the concatenation, its bias at zero so that ``P = 0.5`` at the start (the authors'
-      code); nothing forces an acquisition at ``t = 0``;
+      over the concatenation, its bias at zero so that ``P`` starts near 0.5 (the authors' code
+      sets it for 0.5; with ``h_{-1} = 0`` only the small random weights on ``x_0`` move it);
+      nothing forces an acquisition at ``t = 0``;
     - option model, only when ``sigma_t = 1``: ``o_t = gru_opt([x_t, y_t], o_last)`` with
       ``o_last`` the last option computed, or, with ``option_model="linear"``, the feed-forward
       ``o_t = tanh(W [x_t, y_t])`` that the paper uses on CartPole and LunarLander (Section 5.2)
@@ -159,6 +160,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
+        del data["normalize_images"]  # x and y are vectors: nothing to normalise, no such keyword
         data.update(
             n_x=self.n_x,
             n_y=self.n_y,

@@ -32,9 +32,12 @@ class MovingAverageBaseline:
     The paper's variance-reduction term ``b_t`` (Section 2.2 and equation 4): one value per time
     step, an exponential moving average of the return-to-go observed at that step.
 
-    The authors' code updates it once per trajectory; here it is updated once per batch with the
-    mean return of the episodes that reached step ``t``, which is the same average taken in one
-    go. Advantages use the values from before the update, so that an episode's own return never
+    The authors' code updates it once per trajectory (rates 0.4 and 0.6), so that after a batch
+    of 32 episodes it holds mostly the last few episodes' returns. Here it is updated once per
+    batch, moving by ``rate`` toward the mean return of the batch's episodes that reached step
+    ``t``: a different and steadier average (the mean of 32 returns, remembered over batches),
+    chosen because a baseline made of a handful of single returns is as noisy as they are.
+    Advantages use the values from before the update, so that an episode's own return never
     enters its baseline.
 
     :param rate: weight of the newest batch mean in the average, in ``(0, 1]``.

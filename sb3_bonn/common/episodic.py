@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 from collections import deque
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, ClassVar, Literal, TypeVar
 
 import gymnasium as gym
@@ -11,10 +13,11 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.env_util import is_wrapped, make_vec_env
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import check_for_correct_spaces, obs_as_tensor, safe_mean
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
@@ -108,22 +111,28 @@ def vectorize(
     An id or a function making an environment (``n_envs`` copies), a plain environment (one), or
     a ``VecEnv`` (as it is), as a monitored ``VecEnv``; ``wrapper_class`` goes around each copy.
 
+    The ``Monitor`` sits under ``wrapper_class`` whatever the source, as ``make_vec_env`` puts
+    it, so SB3's episode statistics (``rollout/ep_rew_mean``, ``evaluate_policy``,
+    ``EvalCallback``) are the task's reward, not BONN's budgeted one.
+
     :param env: the environment source.
     :param n_envs: copies of an id or of a function.
-    :param seed: the environments' seed.
+    :param seed: the environments' seed (a ``VecEnv`` is seeded too).
     :param wrapper_class: a wrapper around each copy (not around a ``VecEnv``).
     :param verbose: SB3's verbosity, for the wrapping of a plain environment.
     """
-    if isinstance(env, VecEnv):
-        return env
-    if isinstance(env, str) or (callable(env) and not isinstance(env, gym.Env)):
+    if isinstance(env, str) or (callable(env) and not isinstance(env, (gym.Env, VecEnv))):
         # make_vec_env asks an id for rgb_array rendering by default; training never renders, and
         # an unrendered LunarLander keeps every engine particle alive, slowing its physics ~10x.
         env_kwargs = {"render_mode": None} if isinstance(env, str) else None
         return make_vec_env(
             env, n_envs=n_envs, seed=seed, wrapper_class=wrapper_class, env_kwargs=env_kwargs, vec_env_cls=EpisodeVecEnv
         )
-    vec_env = BaseAlgorithm._wrap_env(wrapper_class(env) if wrapper_class else env, verbose)
+    if isinstance(env, VecEnv):
+        vec_env = env
+    else:
+        monitored = env if is_wrapped(env, Monitor) else Monitor(env)
+        vec_env = BaseAlgorithm._wrap_env(wrapper_class(monitored) if wrapper_class else monitored, verbose)
     if seed is not None:
         vec_env.seed(seed)
     return vec_env
@@ -280,6 +289,63 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             # A model meets an environment after training too (evaluation): it must be the same kind.
             check_for_correct_spaces(vec_env, self.observation_space, self.action_space)
         return vec_env
+
+    def set_env(self, env: EnvSource, force_reset: bool = True) -> None:
+        """
+        SB3's ``set_env``, after the wrapping the constructor gives (for BONN the acquisition
+        wrapper), so a plain environment or an id serves as it did at construction.
+
+        :param env: an id, a function making an environment, a ``gymnasium.Env`` or a ``VecEnv``.
+        :param force_reset: reset the environments before the next training.
+        """
+        super().set_env(self.prepare_env(env, n_envs=self.n_envs), force_reset)
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfEpisodic],
+        path: str | Path | io.BufferedIOBase,
+        env: EnvSource | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfEpisodic:
+        """
+        SB3's ``load``; ``env`` gets the constructor's wrapping (:meth:`prepare_env`) once the
+        model, whose settings that wrapping needs (BONN's lambda, ``low_level``), is rebuilt.
+
+        :param path: the saved model.
+        :param env: the environment to go on with (any number of copies), or ``None``.
+        :param device: torch device.
+        :param custom_objects: objects that replace saved ones, as in SB3.
+        :param print_system_info: print the saving and the loading system's versions.
+        :param force_reset: reset the environments before the next training.
+        :param kwargs: attributes to set on the loaded model, as in SB3.
+        """
+        model = super().load(path, None, device, custom_objects, print_system_info, force_reset, **kwargs)
+        if env is not None:
+            vec_env = model.prepare_env(env, n_envs=model.n_envs)
+            model.n_envs = vec_env.num_envs  # load, unlike set_env, takes another number of environments
+            model.set_env(vec_env, force_reset)
+        return model
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        callback = super()._init_callback(callback, progress_bar)
+        # An EvalCallback given the raw environment would fail at its first evaluation, mid-run.
+        pending = [callback]
+        while pending:
+            cb = pending.pop()
+            pending += [*getattr(cb, "callbacks", []), *[c for c in (getattr(cb, "callback", None),) if c is not None]]
+            if isinstance(cb, EvalCallback):
+                try:
+                    check_for_correct_spaces(cb.eval_env, self.observation_space, self.action_space)
+                except ValueError as err:
+                    raise ValueError(
+                        f"the EvalCallback's environment is not the kind this model acts in ({err}): "
+                        "make it with model.prepare_env(env)"
+                    ) from err
+        return callback
 
     # ----------------------------------------------------------------------------- collection
     def collect_rollouts(  # type: ignore[override]

@@ -85,6 +85,12 @@ class EpisodicRecurrentPolicy(BasePolicy):
             optimizer_kwargs=optimizer_kwargs,
         )
 
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        # A policy loaded on its own (``BonnPolicy.load``) acts; its optimizer needs only a rate.
+        data["lr_schedule"] = self._dummy_schedule
+        return data
+
     def _make_optimizer(self, lr_schedule: Schedule) -> None:
         """Create the optimizer over every parameter, once the networks exist."""
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]

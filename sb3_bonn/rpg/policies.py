@@ -18,7 +18,9 @@ class GruPolicy(EpisodicRecurrentPolicy):
     """
     A GRU over the full observation at every step, ``h_t = gru(relu(W o_t), h_{t-1})`` and
     ``a_t ~ softmax(f_act(h_t))``: the recurrent policy gradient (R-PG) that the paper compares
-    BONN to. It is BONN with an acquisition at every step and no option model.
+    BONN to, which sees the whole observation at every step and has no option model. Its input
+    is the environment's observation alone: BONN's ``x`` also carries the previous action (as
+    in the authors' code), which R-PG, whose every step observes everything, is not given.
 
     :param observation_space: observation space (``Box``, ``Discrete`` or a flat ``Dict``).
     :param action_space: a ``Discrete`` action space.
