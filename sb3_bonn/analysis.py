@@ -10,12 +10,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch as th
 
 from sb3_bonn.bonn import BONN
-from sb3_bonn.common.episodic import EnvSource
-from sb3_bonn_envs.maze import CELL_KINDS, cell_kind
+from sb3_bonn.common.episodic import EnvSource, obs_fraction
+from sb3_bonn_envs.maze import CELL_KINDS, OracleMazeEnv, cell_kind
 from sb3_bonn_envs.rooms import ROOM, map_cell, rooms_per_side
 
 
@@ -165,7 +166,12 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
         "episodes": float(len(episodes)),
         "steps": float(n_steps),
         "acquisitions": float(acquisitions),
-        "obs_fraction": acquisitions / max(n_steps, 1),
+        # Pooled over every step (the maze targets count requests per step) and, beside it, the
+        # paper's %obs, averaged over episodes as evaluate() reports it.
+        "acquisitions_per_step": acquisitions / max(n_steps, 1),
+        "obs_fraction": obs_fraction(
+            [sum(step.acquired for step in e.steps) for e in episodes], [max(len(e.steps), 1) for e in episodes]
+        ),
         "acquisitions_per_episode": acquisitions / max(len(episodes), 1),
         "mean_option_length": float(np.mean(lengths)) if lengths else float("nan"),
         "reward_mean": float(np.mean([e.reward for e in episodes])),
@@ -351,8 +357,19 @@ def analyze(
     model = load_model(model_path)
     if not isinstance(model, BONN):
         raise ValueError(f"{model_path} is not a BONN model: only BONN has acquisitions and options to show")
-    # The rooms' map is read before any episode is recorded, so another environment fails at once.
-    walls = rooms_walls(rooms_per_side(env_id)) if kind == "trajectories" else None
+    # Whatever can be wrong with the request fails before any episode is recorded: the kind of
+    # environment (the rooms' figures read the rooms' map, the t-SNE colours by room) and the
+    # plotting libraries.
+    walls = None
+    if kind == "maze":
+        if not isinstance(gym.make(env_id).unwrapped, OracleMazeEnv):
+            raise ValueError(f"{env_id} is not the oracle maze")
+    else:
+        k = rooms_per_side(env_id)
+        walls = rooms_walls(k) if kind == "trajectories" else None
+    _figure()
+    if kind == "tsne":
+        import sklearn.manifold  # noqa: F401
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     recorded = record_episodes(model, make_env_source(env_id, epsilon), episodes, seed=seed)
@@ -360,8 +377,7 @@ def analyze(
     if kind == "tsne":
         numbers["figure"] = plot_tsne(recorded, out / "tsne.png", seed)
     elif kind == "maze":
-        if recorded[0].walls is None:
-            raise ValueError(f"{env_id} is not the oracle maze")
+        assert recorded[0].walls is not None
         numbers["figure"] = plot_trajectories(
             recorded[:1], recorded[0].walls, out / "maze.png", "oracle maze: instruction requests"
         )

@@ -77,7 +77,10 @@ def test_maze_statistics_of_the_minimal_asker() -> None:
         episodes.append(episode)
     stats = option_statistics(episodes)
     limit = maze_request_limit(size=5, episodes=20, seed=0)
-    assert stats["obs_fraction"] == pytest.approx(limit["requests_per_step"])
+    assert stats["acquisitions_per_step"] == pytest.approx(limit["requests_per_step"])
+    per_episode = [sum(s.acquired for s in e.steps) / len(e.steps) for e in episodes]
+    assert stats["obs_fraction"] == pytest.approx(np.mean(per_episode))
+    assert stats["obs_fraction"] != pytest.approx(stats["acquisitions_per_step"])  # the episodes' lengths differ
     assert stats["share_of_acquisitions_at_junctions"] == pytest.approx(limit["share_at_junctions"])
     assert stats["request_rate_junction"] == 1.0
     assert stats["request_rate_corridor"] == stats["request_rate_bend"] == 0.0
@@ -168,6 +171,13 @@ def test_analyze_command_writes_figure_and_numbers(tmp_path: Path, capsys: pytes
     with pytest.raises(SystemExit):  # refused before any episode is recorded or any file written
         main(["analyze", "trajectories", str(path), "--env", "OracleMaze-v0", "--out", str(tmp_path / "maze")])
     assert "OracleMaze-v0 is not a rooms environment" in capsys.readouterr().err
+    for kind, env_id, message in (
+        ("tsne", "OracleMaze-v0", "not a rooms environment"),
+        ("maze", "Rooms2x2-v0", "not the oracle maze"),
+    ):
+        with pytest.raises(SystemExit):
+            main(["analyze", kind, str(path), "--env", env_id, "--out", str(tmp_path / "maze")])
+        assert message in capsys.readouterr().err
     assert not (tmp_path / "maze").exists()
     main(["analyze", "tsne", str(path), "--env", "Rooms2x2-v0", "--episodes", "6", "--out", str(tmp_path)])
     tsne = json.loads((tmp_path / "tsne.json").read_text())
