@@ -16,6 +16,7 @@ from pathlib import Path
 
 from sb3_bonn.benchmark import RunSpec, group, read_results, run_sweep, table1_report
 from sb3_bonn.cli import count, step_count
+from sb3_bonn.common.output import write_text
 
 RESULTS = Path(__file__).parent / "results"
 ENV_ID = "CartPole-v0"
@@ -54,7 +55,7 @@ def main() -> None:
         for r in sorted(rows, key=lambda r: (r["algo"], int(r["seed"])))
     )]  # fmt: skip
     table = "\n".join(lines)
-    out.with_suffix(".md").write_text(table + "\n")
+    write_text(out.with_suffix(".md"), table + "\n")
     print("\n" + table)
 
 

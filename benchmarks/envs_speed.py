@@ -23,6 +23,7 @@ import torch as th
 
 from sb3_bonn.benchmark import machine_description
 from sb3_bonn.cli import count, step_count, train
+from sb3_bonn.common.output import write_text
 
 
 def updates_per_second(env_id: str, n_envs: int, timesteps: int) -> tuple[float, float]:
@@ -64,7 +65,7 @@ def main() -> None:
             for n in args.n_envs
         }
     record = {"machine": machine_description(), "timesteps": args.timesteps, "rounds": args.rounds, "results": results}
-    Path(args.out).write_text(json.dumps(record, indent=2) + "\n")
+    write_text(args.out, json.dumps(record, indent=2) + "\n")
     print(json.dumps(record, indent=2))
 
 

@@ -24,6 +24,8 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_bonn import BONN, RPG
 from sb3_bonn.benchmark import machine_description
+from sb3_bonn.cli import count, step_count
+from sb3_bonn.common.output import write_text
 
 ENV_ID = "CartPole-v0"
 
@@ -57,9 +59,9 @@ def steps_per_second(build: Callable[[], Any], timesteps: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--n-envs", type=int, default=8)
-    parser.add_argument("--timesteps", type=int, default=100_000)
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--n-envs", type=count(1), default=8)
+    parser.add_argument("--timesteps", type=step_count, default=100_000)
+    parser.add_argument("--rounds", type=count(1), default=3)
     parser.add_argument("--recurrent-ppo", action="store_true", help="also time sb3-contrib's RecurrentPPO (slow)")
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "speed.json"))
     args = parser.parse_args()
@@ -88,9 +90,8 @@ def main() -> None:
     print(f"{'algorithm':<26}{'steps/s (median)':>18}{'ratio to A2C':>14}")
     for name, s in summary.items():
         print(f"{name:<26}{s['steps_per_s_median']:>18,.0f}{s['ratio_to_a2c_median']:>14.2f}")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(
+    write_text(
+        args.out,
         json.dumps(
             {
                 "env": ENV_ID,
@@ -102,7 +103,7 @@ def main() -> None:
                 "machine": f"{machine_description()}, {th.get_num_threads()} torch thread",
             },
             indent=2,
-        )
+        ),
     )
 
 

@@ -16,6 +16,7 @@ import torch as th
 
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EnvSource, obs_fraction
+from sb3_bonn.common.output import pyplot, write_text
 from sb3_bonn_envs.maze import CELL_KINDS, OracleMazeEnv, cell_kind
 from sb3_bonn_envs.rooms import ROOM, map_cell, rooms_per_side
 
@@ -201,15 +202,6 @@ def goal_direction(step: Step) -> str:
             (1, -1): "SW", (1, 1): "SE"}.get((int(di), int(dj)), "here")  # fmt: skip
 
 
-def _figure() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_trajectories(
     episodes: Sequence[Episode],
     walls: np.ndarray,
@@ -227,7 +219,7 @@ def plot_trajectories(
     :param title: the figure's title.
     :param to_map: where an environment cell is on the map.
     """
-    plt = _figure()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 5))
     ax.imshow(walls, cmap="Greys", vmin=0, vmax=1.5)
     marked = 0
@@ -286,7 +278,7 @@ def plot_tsne(episodes: Sequence[Episode], path: Path, seed: int = 0) -> dict[st
     if len(vectors) < 5:
         raise ValueError(f"only {len(vectors)} acquisitions were recorded: record more episodes for a t-SNE")
     embedded = TSNE(n_components=2, perplexity=min(30, len(vectors) - 1), random_state=seed).fit_transform(np.array(vectors))
-    plt = _figure()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 4))
     for label in sorted(set(labels)):
         chosen = [i for i, lab in enumerate(labels) if lab == label]
@@ -367,7 +359,7 @@ def analyze(
     else:
         k = rooms_per_side(env_id)
         walls = rooms_walls(k) if kind == "trajectories" else None
-    _figure()
+    pyplot()
     if kind == "tsne":
         import sklearn.manifold  # noqa: F401
     out = Path(out)
@@ -387,5 +379,5 @@ def analyze(
             recorded[:drawn], walls, out / "trajectories.png", f"{env_id}: acquisitions", to_map=map_cell
         )
     strict = {k: None if isinstance(v, float) and np.isnan(v) else v for k, v in numbers.items()}  # NaN is not JSON
-    (out / f"{kind}.json").write_text(json.dumps(strict, indent=2, default=float))
+    write_text(out / f"{kind}.json", json.dumps(strict, indent=2, default=float))
     return numbers

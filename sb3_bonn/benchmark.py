@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import json
 import multiprocessing
 import os
@@ -15,6 +16,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+
+from sb3_bonn.common.output import pyplot, write_text
 
 FIELDS = [
     "key", "env", "epsilon", "algo", "lambda", "low_level", "seed", "reward_mean", "reward_std", "obs_fraction",
@@ -513,7 +516,7 @@ def run_table1(
     controls = sweep(control_specs(r for r in learned if r["algo"] == "bonn"))
     report = out / f"{name}.md"
     ran = len(read_results(results)) - before
-    report.write_text(table1_report(learned + controls, time.perf_counter() - start, ran))
+    write_text(report, table1_report(learned + controls, time.perf_counter() - start, ran))
     log(f"wrote {results} and {report}")
     if failures:
         raise RuntimeError("\n".join(failures))
@@ -567,6 +570,7 @@ def run_pareto(
     specs = [RunSpec(env, "rpg", s, epsilon=epsilon, timesteps=timesteps) for s in range(seeds)]
     specs += [RunSpec(env, "bonn", s, cost, epsilon, split, timesteps)
               for split in settings.values() for cost in lambdas for s in range(seeds)]  # fmt: skip
+    plt = pyplot()  # before the sweep: a missing matplotlib fails now, not after hours of runs
     out = Path(out)
     stem = f"pareto_{env}_eps{epsilon}"
     rows = run_sweep(specs, out / f"{stem}_runs.csv", workers, tensorboard_log, log=log)
@@ -579,20 +583,16 @@ def run_pareto(
         reward = sum(float(r["reward_mean"]) for r in rs) / len(rs)
         points.setdefault(setting, []).append((float(cost), obs, reward))
     rpg = [float(r["reward_mean"]) for r in rows if r["algo"] == "rpg"]
-    with (out / f"{stem}_front.csv").open("w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["setting", "lambda", "obs_fraction", "reward_mean", "on_front"])
-        for setting, pts in points.items():
-            front = set(pareto_front((o, r) for _, o, r in pts))
-            for cost, o, r in sorted(pts):
-                writer.writerow([setting, cost, o, r, (o, r) in front])
-        if rpg:
-            writer.writerow(["rpg", "", 1.0, sum(rpg) / len(rpg), ""])
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    front_csv = io.StringIO()
+    writer = csv.writer(front_csv)
+    writer.writerow(["setting", "lambda", "obs_fraction", "reward_mean", "on_front"])
+    for setting, pts in points.items():
+        front = set(pareto_front((o, r) for _, o, r in pts))
+        for cost, o, r in sorted(pts):
+            writer.writerow([setting, cost, o, r, (o, r) in front])
+    if rpg:
+        writer.writerow(["rpg", "", 1.0, sum(rpg) / len(rpg), ""])
+    write_text(out / f"{stem}_front.csv", front_csv.getvalue())
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for setting, pts in points.items():

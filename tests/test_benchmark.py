@@ -186,3 +186,13 @@ def test_table1_with_a_failed_run_writes_what_finished_then_raises(tmp_path: Pat
     report = (tmp_path / "table1.md").read_text()
     assert "| bonn-coin | 0.5 |" in report
     assert "| rpg |" not in report
+
+
+def test_write_text_replaces_a_file_whole(tmp_path: Path) -> None:
+    from sb3_bonn.common.output import write_text
+
+    path = write_text(tmp_path / "new" / "table.md", "first\n")  # the folder is made
+    assert path.read_text() == "first\n"
+    write_text(path, "second\n")
+    assert path.read_text() == "second\n"
+    assert [p.name for p in path.parent.iterdir()] == ["table.md"]  # no temporary file left

@@ -1,0 +1,46 @@
+"""Writing result files: whole, and figures without a display."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """
+    Write ``text`` to ``path`` through a temporary file beside it, renamed into place: a reader
+    (or a stopped run) sees the old file or the new one, never half of one. The folder is made
+    if it does not exist.
+
+    :param path: the file written.
+    :param text: its whole content.
+    :return: the path.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def pyplot() -> Any:
+    """
+    ``matplotlib.pyplot`` on the file-only Agg backend (the runs have no display); called before
+    the work a figure ends, so that a missing matplotlib fails before it, not after.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
