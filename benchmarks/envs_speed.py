@@ -27,7 +27,13 @@ from sb3_bonn.common.output import write_text
 
 
 def updates_per_second(env_id: str, n_envs: int, timesteps: int) -> tuple[float, float]:
-    """Updates per second and environment steps per update of one BONN training run from scratch."""
+    """
+    Updates per second and environment steps per update of one BONN training run from scratch.
+
+    :param env_id: the environment id.
+    :param n_envs: parallel environments.
+    :param timesteps: steps of the run.
+    """
     start = time.perf_counter()
     model = train("bonn", env_id, timesteps=timesteps, seed=0, n_envs=n_envs)
     wall = time.perf_counter() - start

@@ -31,7 +31,12 @@ ENV_ID = "CartPole-v0"
 
 
 def builders(n_envs: int, recurrent_ppo: bool) -> dict[str, tuple[Callable[[], Any], float]]:
-    """The contenders, each built fresh with ``n_envs`` environments, with the share of the step budget they get."""
+    """
+    The contenders, each built fresh with ``n_envs`` environments, with the share of the step budget they get.
+
+    :param n_envs: parallel environments of every contender.
+    :param recurrent_ppo: include sb3-contrib's RecurrentPPO.
+    """
     contenders: dict[str, tuple[Callable[[], Any], float]] = {
         "A2C MlpPolicy": (lambda: A2C("MlpPolicy", make_vec_env(ENV_ID, n_envs=n_envs, seed=0), seed=0), 1.0),
         "BONN": (lambda: BONN("BonnPolicy", ENV_ID, acquisition_cost=0.5, n_envs=n_envs, seed=0), 1.0),
@@ -49,7 +54,12 @@ def builders(n_envs: int, recurrent_ppo: bool) -> dict[str, tuple[Callable[[], A
 
 
 def steps_per_second(build: Callable[[], Any], timesteps: int) -> float:
-    """Environment steps per second of ``learn``, after a short warm-up run."""
+    """
+    Environment steps per second of ``learn``, after a short warm-up run.
+
+    :param build: makes the model.
+    :param timesteps: steps timed.
+    """
     model = build()
     model.learn(min(2_000, timesteps // 4))
     start_steps, start = model.num_timesteps, time.perf_counter()

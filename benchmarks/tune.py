@@ -26,7 +26,11 @@ from sb3_bonn.common.evaluation import evaluate
 
 
 class Progress(BaseCallback):
-    """Print the last episodes' task reward and acquisition rate every ``every`` steps."""
+    """
+    Print the last episodes' task reward and acquisition rate every ``every`` steps.
+
+    :param every: steps between two lines.
+    """
 
     def __init__(self, every: int) -> None:
         super().__init__()

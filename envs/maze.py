@@ -26,6 +26,9 @@ def generate_maze(size: int, rng: np.random.Generator) -> np.ndarray:
     backtracker's long corridors leave few (9% of the rooms at size 5, against 22% here), so few
     that even an agent that asks only when it must would make 40% of its requests away from them
     (:func:`sb3_bonn_envs.limits.maze_request_limit`).
+
+    :param size: rooms per side.
+    :param rng: the generator that draws the passages.
     """
     n = 2 * size + 1
     walls = np.ones((n, n), dtype=bool)
@@ -50,7 +53,12 @@ def generate_maze(size: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def bfs_distances(walls: np.ndarray, source: tuple[int, int]) -> np.ndarray:
-    """Breadth-first distances from ``source`` to every free cell (-1 for walls and unreachable cells)."""
+    """
+    Breadth-first distances from ``source`` to every free cell (-1 for walls and unreachable cells).
+
+    :param walls: the map, ``True`` on walls.
+    :param source: the cell the distances are from.
+    """
     dist = np.full(walls.shape, -1, dtype=np.int64)
     dist[source] = 0
     queue = deque([source])
@@ -65,14 +73,25 @@ def bfs_distances(walls: np.ndarray, source: tuple[int, int]) -> np.ndarray:
 
 
 def next_action(distances: np.ndarray, cell: tuple[int, int]) -> int:
-    """The first action of a shortest path from ``cell``, read from the distances to the goal."""
+    """
+    The first action of a shortest path from ``cell``, read from the distances to the goal.
+
+    :param distances: distances to the goal (:func:`bfs_distances` from it).
+    :param cell: the cell the path starts from.
+    """
     r, c = cell
     options = [(distances[r + dr, c + dc], a) for a, (dr, dc) in enumerate(MOVES) if distances[r + dr, c + dc] >= 0]
     return min(options)[1]
 
 
 def plan(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> int:
-    """The path planner: the first action of a shortest path from ``start`` to ``goal``, by BFS over the map."""
+    """
+    The path planner: the first action of a shortest path from ``start`` to ``goal``, by BFS over the map.
+
+    :param walls: the map, ``True`` on walls.
+    :param start: the agent's cell.
+    :param goal: the goal's cell.
+    """
     return next_action(bfs_distances(walls, goal), start)
 
 
@@ -84,6 +103,9 @@ def cell_kind(walls: np.ndarray, cell: tuple[int, int]) -> str:
     What a free cell is to an agent that walks it: a ``"junction"`` (3 or more open neighbours,
     where a way must be chosen), a ``"corridor"`` (two opposite ones), a ``"bend"`` (two at a
     right angle) or a ``"dead end"`` (one).
+
+    :param walls: the map, ``True`` on walls.
+    :param cell: a free cell.
     """
     r, c = cell
     open_moves = [a for a, (dr, dc) in enumerate(MOVES) if not walls[r + dr, c + dc]]
@@ -157,7 +179,11 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self.planner_calls = 0
 
     def is_junction(self, cell: tuple[int, int]) -> bool:
-        """A free cell with 3 or more open neighbours."""
+        """
+        A free cell with 3 or more open neighbours.
+
+        :param cell: a free cell of this maze.
+        """
         return cell_kind(self.walls, cell) == "junction"
 
     def _obs(self) -> dict[str, np.ndarray]:

@@ -6,7 +6,11 @@ import numpy as np
 
 
 def check_epsilon(epsilon: float) -> float:
-    """Validate a noise level: a probability in [0, 1]."""
+    """
+    Validate a noise level: a probability in [0, 1].
+
+    :param epsilon: the probability that an action is replaced.
+    """
     if not 0.0 <= float(epsilon) <= 1.0:
         raise ValueError(f"epsilon is a probability and must be in [0, 1], got {epsilon}")
     return float(epsilon)
@@ -17,6 +21,10 @@ def noisy_action(rng: np.random.Generator, action: int, n_actions: int, epsilon:
     With probability ``epsilon`` replace ``action`` by one drawn uniformly from all ``n_actions``
     (possibly the same one), as in the authors' code.
 
+    :param rng: the environment's generator.
+    :param action: the action chosen.
+    :param n_actions: the number of actions.
+    :param epsilon: the probability of the replacement.
     :return: the action carried out and whether it was drawn at random.
     """
     if epsilon > 0.0 and rng.random() < epsilon:

@@ -85,12 +85,21 @@ class RoomsEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
     # ---------------------------------------------------------------- geometry (also used by the limits)
     def doors_of(self, room: tuple[int, int]) -> np.ndarray:
-        """Which walls of ``room`` (up, down, left, right) have a door."""
+        """
+        Which walls of ``room`` (up, down, left, right) have a door.
+
+        :param room: the room (row, column).
+        """
         i, j = room
         return np.array([i > 0, i < self.k - 1, j > 0, j < self.k - 1], dtype=np.int8)
 
     def move(self, cell: tuple[int, int], action: int) -> tuple[int, int]:
-        """The cell reached from ``cell`` (global row, column) by ``action``, walls and doors applied."""
+        """
+        The cell reached from ``cell`` (global row, column) by ``action``, walls and doors applied.
+
+        :param cell: the agent's cell.
+        :param action: 0-3: up, down, left, right.
+        """
         dr, dc = MOVES[action]
         target = (cell[0] + int(dr), cell[1] + int(dc))
         if not (0 <= target[0] < self.size and 0 <= target[1] < self.size):
@@ -104,12 +113,20 @@ class RoomsEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
     @staticmethod
     def room_of(cell: tuple[int, int]) -> tuple[int, int]:
-        """The room (row, column) holding ``cell``."""
+        """
+        The room (row, column) holding ``cell``.
+
+        :param cell: a cell (global row, column).
+        """
         return cell[0] // ROOM, cell[1] // ROOM
 
     @staticmethod
     def local_index(cell: tuple[int, int]) -> int:
-        """The index of ``cell`` inside its room, row by row (the position one-hot)."""
+        """
+        The index of ``cell`` inside its room, row by row (the position one-hot).
+
+        :param cell: a cell (global row, column).
+        """
         return (cell[0] % ROOM) * ROOM + cell[1] % ROOM
 
     def _obs(self) -> dict[str, np.ndarray]:
@@ -166,12 +183,20 @@ def rooms_per_side(env_id: str) -> int:
 
 
 def map_cell(cell: tuple[int, int]) -> tuple[int, int]:
-    """Where a cell ``(row, col)`` of the rooms is on the text map, which has walls between rooms."""
+    """
+    Where a cell ``(row, col)`` of the rooms is on the text map, which has walls between rooms.
+
+    :param cell: a cell (global row, column).
+    """
     return cell[0] + cell[0] // ROOM + 1, cell[1] + cell[1] // ROOM + 1
 
 
 def render_text(env: RoomsEnv) -> str:
-    """The map as text: ``A`` agent, ``G`` goal, ``#`` walls, doors as gaps."""
+    """
+    The map as text: ``A`` agent, ``G`` goal, ``#`` walls, doors as gaps.
+
+    :param env: the rooms environment, after a reset.
+    """
     n = env.size
     grid = [["#"] * (n + env.k + 1) for _ in range(n + env.k + 1)]
     for row in range(n):

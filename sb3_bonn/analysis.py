@@ -194,7 +194,11 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
 
 
 def goal_direction(step: Step) -> str:
-    """Where the goal lies from the agent's room: ``here``, or a compass direction (``N``, ``SE``, ...)."""
+    """
+    Where the goal lies from the agent's room: ``here``, or a compass direction (``N``, ``SE``, ...).
+
+    :param step: a recorded step in the rooms.
+    """
     assert step.room is not None
     gi, gj = step.goal[0] // ROOM, step.goal[1] // ROOM
     di, dj = np.sign(gi - step.room[0]), np.sign(gj - step.room[1])
@@ -248,7 +252,11 @@ def plot_trajectories(
 
 
 def rooms_walls(k: int) -> np.ndarray:
-    """The rooms' wall map (``True`` = wall), drawn from the environment's text map."""
+    """
+    The rooms' wall map (``True`` = wall), drawn from the environment's text map.
+
+    :param k: rooms per side.
+    """
     from sb3_bonn_envs.rooms import RoomsEnv, render_text
 
     env = RoomsEnv(k=k)

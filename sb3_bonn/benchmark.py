@@ -133,6 +133,8 @@ def read_results(path: str | Path) -> list[dict[str, str]]:
     """
     The finished runs of a results file. Each run is one line (no field holds a newline), read
     on its own, so that a line cut short by a stopped sweep is dropped without touching the next.
+
+    :param path: the results CSV (no file: no runs).
     """
     path = Path(path)
     if not path.exists():
@@ -277,7 +279,12 @@ def machine_description() -> str:
 
 
 def group(rows: Iterable[dict[str, str]], *fields: str) -> dict[tuple[str, ...], list[dict[str, str]]]:
-    """Rows grouped by the values of ``fields``, in first-seen order."""
+    """
+    Rows grouped by the values of ``fields``, in first-seen order.
+
+    :param rows: rows of a results file.
+    :param fields: the columns the rows are grouped by.
+    """
     out: dict[tuple[str, ...], list[dict[str, str]]] = {}
     for r in rows:
         out.setdefault(tuple(r[f] for f in fields), []).append(r)
@@ -311,6 +318,7 @@ def table1_rows(selection: Sequence[str] | None = None) -> list[tuple[str, float
     """
     The (env, epsilon) rows of Table 1, optionally filtered by ``ENV`` or ``ENV:EPSILON`` names.
 
+    :param selection: names of rows (``None`` or empty: every row).
     :raises ValueError: for a name that matches no row.
     """
     rows = list(dict.fromkeys((env, eps) for env, eps, _, _ in PAPER_TABLE1))
@@ -386,6 +394,12 @@ def table1_verdict(
       the current-room-only limit (the paper's figure was a mean over few episodes).
     - A control (``bonn-coin``, ``bonn-periodic``): BONN's mean reward on the same row above it.
 
+    :param env: the environment id.
+    :param epsilon: the action noise.
+    :param algo: the results file's algorithm name.
+    :param cost: lambda (``None`` for the peers without one).
+    :param reward: the row's mean reward over seeds.
+    :param obs: the row's mean obs_fraction over seeds.
     :param bonn_reward: the learned BONN's mean reward on the same row and lambda (controls).
     """
     from sb3_bonn_envs import room_tour_return, rooms_per_side
@@ -525,7 +539,11 @@ def run_table1(
 
 # --------------------------------------------------------------------------- Pareto front
 def pareto_front(points: Iterable[tuple[float, float]]) -> list[tuple[float, float]]:
-    """The points ``(obs_fraction, reward)`` that no other point beats on both (less obs, more reward)."""
+    """
+    The points ``(obs_fraction, reward)`` that no other point beats on both (less obs, more reward).
+
+    :param points: ``(obs_fraction, reward)`` pairs.
+    """
     front: list[tuple[float, float]] = []
     for obs, reward in sorted(points, key=lambda p: (p[0], -p[1])):
         if not front or reward > front[-1][1]:

@@ -39,7 +39,11 @@ SCHEDULED = ("learning_rate", "clip_range")  # the keys rl-zoo3 lets decay with 
 
 
 def parse_low_level(values: Sequence[str] | None) -> list[int] | list[str] | None:
-    """``--low-level`` values: indices when they are all integers, keys otherwise."""
+    """
+    ``--low-level`` values: indices when they are all integers, keys otherwise.
+
+    :param values: the flag's values (``None`` or empty: blind).
+    """
     if not values:
         return None
     try:
@@ -73,7 +77,11 @@ def _noisy(env_id: str, epsilon: float) -> gym.Env:
 
 
 def step_count(text: str) -> int:
-    """A ``--timesteps`` value: an integer, also written as ``1e6`` the way the YAML files write it."""
+    """
+    A ``--timesteps`` value: an integer, also written as ``1e6`` the way the YAML files write it.
+
+    :param text: the flag's text.
+    """
     try:
         value = float(text)
     except ValueError:
@@ -84,7 +92,11 @@ def step_count(text: str) -> int:
 
 
 def count(minimum: int) -> Callable[[str], int]:
-    """An argparse type: a whole number ``>= minimum`` (a count of threads, episodes, seeds, ...)."""
+    """
+    An argparse type: a whole number ``>= minimum`` (a count of threads, episodes, seeds, ...).
+
+    :param minimum: the smallest value accepted.
+    """
 
     def parse(text: str) -> int:
         try:
@@ -109,6 +121,8 @@ def parse_setting(text: str) -> tuple[str, Any]:
     """
     A ``--set NAME=VALUE`` item: a constructor keyword and its value, a Python literal, a
     ``dict(...)`` as in the YAML files' ``policy_kwargs``, or else the text itself (``lin_0.03``).
+
+    :param text: the flag's ``NAME=VALUE`` text.
     """
     name, sep, value = text.partition("=")
     if not sep or not name.isidentifier():
@@ -219,7 +233,11 @@ def _same_setting(value: Any, wanted: Any) -> bool:
 
 
 def parse_schedule(rate: float | str) -> float | LinearSchedule:
-    """A number, or rl-zoo3's ``lin_<number>``: a value that decays linearly to zero over the training."""
+    """
+    A number, or rl-zoo3's ``lin_<number>``: a value that decays linearly to zero over the training.
+
+    :param rate: a number, or ``lin_<number>``.
+    """
     if not isinstance(rate, str):
         return rate
     if not rate.startswith("lin_"):
@@ -306,7 +324,11 @@ def train(
 
 
 def load_model(path: str | Path) -> BaseAlgorithm:
-    """Load a saved BONN, RPG or RecurrentPPO, whichever the file holds."""
+    """
+    Load a saved BONN, RPG or RecurrentPPO, whichever the file holds.
+
+    :param path: a model saved by ``save``.
+    """
     data, _, _ = load_from_zip_file(path, load_data=True)
     assert data is not None
     policy_class = data["policy_class"]
@@ -317,7 +339,11 @@ def load_model(path: str | Path) -> BaseAlgorithm:
 
 
 def format_result(result: dict[str, float]) -> str:
-    """A readable table of an evaluation."""
+    """
+    A readable table of an evaluation.
+
+    :param result: the numbers of :func:`~sb3_bonn.evaluate`.
+    """
     width = max(len(k) for k in result)
     return "\n".join(f"{k:<{width}}  {v:10.3f}" for k, v in result.items())
 
@@ -413,7 +439,11 @@ def _benchmark(args: argparse.Namespace) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """Entry point of ``sb3-bonn``."""
+    """
+    Entry point of ``sb3-bonn``.
+
+    :param argv: the arguments (``None``: the command line's).
+    """
     args = build_parser().parse_args(argv)
     th.set_num_threads(args.threads)
     try:

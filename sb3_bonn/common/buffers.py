@@ -114,7 +114,11 @@ class EpisodeBuffer:
         self._log_probs.append(log_probs)
 
     def end_episode(self, env_idx: int) -> None:
-        """Close the episode of environment ``env_idx``, whose last step is the last one added."""
+        """
+        Close the episode of environment ``env_idx``, whose last step is the last one added.
+
+        :param env_idx: the environment whose episode ended.
+        """
         start = int(self._start[env_idx])
         self.episodes.append((env_idx, start, self.n_steps - start))
         self._start[env_idx] = self.n_steps

@@ -66,13 +66,23 @@ class EpisodeTally:
         self.length = np.zeros(n_envs, dtype=np.int64)
 
     def add(self, idx: int | slice, task_reward: Any, acquired: Any) -> None:
-        """One step in the environments ``idx``."""
+        """
+        One step in the environments ``idx``.
+
+        :param idx: the environments stepped.
+        :param task_reward: their task reward at this step (without the cost).
+        :param acquired: whether each acquired ``y`` at this step.
+        """
         self.task_return[idx] += task_reward
         self.acquired[idx] += acquired
         self.length[idx] += 1
 
     def close(self, idx: int) -> tuple[float, float, int]:
-        """The finished episode of environment ``idx`` (task return, acquisitions, length); the next starts at 0."""
+        """
+        The finished episode of environment ``idx`` (task return, acquisitions, length); the next starts at 0.
+
+        :param idx: the environment whose episode ended.
+        """
         episode = float(self.task_return[idx]), float(self.acquired[idx]), int(self.length[idx])
         self.task_return[idx] = self.acquired[idx] = self.length[idx] = 0
         return episode
@@ -93,7 +103,11 @@ class _StepInfos(list):  # type: ignore[type-arg]
 
 
 class EpisodeVecEnv(DummyVecEnv):
-    """SB3's ``DummyVecEnv``, returning each step's infos as copies of the dicts (:class:`_StepInfos`)."""
+    """
+    SB3's ``DummyVecEnv``, returning each step's infos as copies of the dicts (:class:`_StepInfos`).
+
+    :param env_fns: functions that make the environments.
+    """
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
         super().__init__(env_fns)
@@ -472,7 +486,11 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         return 0.0
 
     def dump_logs(self, iteration: int = 0) -> None:
-        """Write the SB3 statistics and the acquisition statistics of the last episodes."""
+        """
+        Write the SB3 statistics and the acquisition statistics of the last episodes.
+
+        :param iteration: the number of updates so far, as SB3 passes it.
+        """
         if self.ep_acquisition_buffer:
             acquired = np.array([a for a, _ in self.ep_acquisition_buffer])
             lengths = np.array([n for _, n in self.ep_acquisition_buffer])

@@ -96,12 +96,21 @@ class EpisodicRecurrentPolicy(BasePolicy):
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     def initial_state(self, n_envs: int) -> RecurrentState:
-        """The recurrent state at the start of an episode: zeros, one tensor per entry of ``state_sizes``."""
+        """
+        The recurrent state at the start of an episode: zeros, one tensor per entry of ``state_sizes``.
+
+        :param n_envs: environments.
+        """
         return tuple(th.zeros(n_envs, size, device=self.device) for size in self.state_sizes)
 
     @staticmethod
     def reset_state(state: RecurrentState, episode_starts: th.Tensor) -> RecurrentState:
-        """Zero the state of the environments whose episode starts now (``episode_starts`` is ``(n,)``)."""
+        """
+        Zero the state of the environments whose episode starts now (``episode_starts`` is ``(n,)``).
+
+        :param state: the state of ``n`` environments.
+        :param episode_starts: ``(n,)``, 1 where an episode starts.
+        """
         keep = (1.0 - episode_starts.float()).unsqueeze(-1)
         return tuple(s * keep for s in state)
 
@@ -131,18 +140,31 @@ class EpisodicRecurrentPolicy(BasePolicy):
         """
 
     def env_actions(self, actions: np.ndarray) -> np.ndarray:
-        """The environment's part of recorded actions ``(n, k)``: what ``VecEnv.step`` takes."""
+        """
+        The environment's part of recorded actions ``(n, k)``: what ``VecEnv.step`` takes.
+
+        :param actions: recorded actions ``(n, k)``.
+        """
         if isinstance(self.action_space, spaces.Discrete):
             return actions[:, 0]
         assert isinstance(self.action_space, spaces.MultiDiscrete)
         return actions[:, : len(self.action_space.nvec)]
 
     def acquisitions(self, actions: np.ndarray) -> np.ndarray:
-        """Whether each recorded action used the costly observation ``y``; a plain recurrent policy always does."""
+        """
+        Whether each recorded action used the costly observation ``y``; a plain recurrent policy always does.
+
+        :param actions: recorded actions ``(..., k)``.
+        """
         return np.ones(actions.shape[:-1], dtype=np.float64)
 
     def batch_statistics(self, actions: np.ndarray, mask: np.ndarray) -> dict[str, float]:
-        """Logger keys and values about a batch's recorded actions ``(T, B, k)`` (nothing by default)."""
+        """
+        Logger keys and values about a batch's recorded actions ``(T, B, k)`` (nothing by default).
+
+        :param actions: the batch's recorded actions ``(T, B, k)``.
+        :param mask: ``(T, B)``, 1 on recorded steps.
+        """
         return {}
 
     def _features(self, obs: TensorObs, lead_dims: int) -> th.Tensor:
