@@ -183,8 +183,11 @@ def test_tensorboard_logs_task_reward_and_acquisitions(tmp_path: Path) -> None:
     assert expected <= tags
     # With lambda = 10 the budgeted return would be negative; the logged one is CartPole's own.
     assert all(e.value > 0 for e in events.Scalars("rollout/ep_rew_mean"))
-    rates = [e.value for e in events.Scalars("rollout/acquisition_rate")]
-    assert all(0.0 <= r <= 1.0 for r in rates)
+    # The last rate logged is the mean over the last episodes of acquisitions / steps.
+    acquired, lengths = (np.array(column) for column in zip(*model.ep_acquisition_buffer, strict=True))
+    last = events.Scalars("rollout/acquisition_rate")[-1].value
+    assert last == pytest.approx(float(np.mean(acquired / lengths)), rel=1e-6)
+    assert events.Scalars("rollout/ep_acquisitions_mean")[-1].value == pytest.approx(float(acquired.mean()), rel=1e-6)
 
 
 def test_cost_warmup_scales_lambda() -> None:

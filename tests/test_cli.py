@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 import torch as th
 
-from sb3_bonn import BONN
+from sb3_bonn import BONN, evaluate
 from sb3_bonn.cli import load_hyperparams, main, make_env_source, parse_low_level
 from sb3_bonn.common.wrappers import ActionNoiseWrapper
 
@@ -30,8 +30,8 @@ def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert any((tmp_path / "tb").iterdir())
     main(["eval", str(path), "--env", "CartPole-v1", "--episodes", "3", "--json", "--seed", "1"])
     result = json.loads(capsys.readouterr().out.strip())
-    assert set(result) == {"reward_mean", "reward_std", "obs_fraction", "acquisitions_mean", "length_mean"}
-    assert 0.0 <= result["obs_fraction"] <= 1.0
+    # The command's numbers are evaluate()'s on the same seed, the model wrapped as it was trained.
+    assert result == evaluate(BONN.load(path), "CartPole-v1", n_eval_episodes=3, seed=1)
     main(["eval", str(path), "--env", "CartPole-v1", "--episodes", "2", "--low-level", "0", "2"])
     assert "reward_mean" in capsys.readouterr().out
 
