@@ -232,17 +232,46 @@ def _same_setting(value: Any, wanted: Any) -> bool:
     return value == wanted
 
 
-def parse_schedule(rate: float | str) -> float | LinearSchedule:
+class HeldLinearSchedule:
     """
-    A number, or rl-zoo3's ``lin_<number>``: a value that decays linearly to zero over the training.
+    ``start`` for the first ``hold`` of the training, then a linear decay to zero at its end:
+    a learning rate kept while the task is learned and decayed once the cost is at its full value.
 
-    :param rate: a number, or ``lin_<number>``.
+    :param start: the value held.
+    :param hold: the fraction of the training it is held for, in ``[0, 1)``.
+    """
+
+    def __init__(self, start: float, hold: float) -> None:
+        if not 0.0 <= hold < 1.0:
+            raise ValueError(f"the fraction a scheduled value is held for must be in [0, 1), got {hold}")
+        self.start, self.hold = start, hold
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.start * min(1.0, progress_remaining / (1.0 - self.hold))
+
+    def __repr__(self) -> str:
+        return f"HeldLinearSchedule(start={self.start}, hold={self.hold})"
+
+
+def parse_schedule(rate: float | str) -> float | LinearSchedule | HeldLinearSchedule:
+    """
+    A number; rl-zoo3's ``lin_<number>``, a value that decays linearly to zero over the training;
+    or ``lin_<number>_from_<fraction>``, held for the first ``fraction`` of the training and then
+    decayed linearly to zero (:class:`HeldLinearSchedule`).
+
+    :param rate: a number, ``lin_<number>`` or ``lin_<number>_from_<fraction>``.
     """
     if not isinstance(rate, str):
         return rate
+    wrong = f"a scheduled value must be a number, 'lin_<number>' or 'lin_<number>_from_<fraction>', got {rate!r}"
     if not rate.startswith("lin_"):
-        raise ValueError(f"a scheduled value must be a number or 'lin_<number>', got {rate!r}")
-    return LinearSchedule(float(rate[4:]), 0.0, 1.0)
+        raise ValueError(wrong)
+    value, sep, hold = rate.removeprefix("lin_").partition("_from_")
+    try:
+        start, held = float(value), float(hold) if sep else 0.0
+    except ValueError:
+        raise ValueError(wrong) from None
+    return HeldLinearSchedule(start, held) if sep else LinearSchedule(start, 0.0, 1.0)
 
 
 def build(

@@ -149,3 +149,16 @@ def test_tuning_script_takes_indices_and_settings(tmp_path: Path) -> None:
     assert "changed: {'gamma': 0.9}" in out
     assert json.loads(out.split("EVAL after", 1)[1].split(": ", 1)[1])["obs_fraction"] <= 1.0
     assert BONN.load(tmp_path / "m.zip").low_level == [0, 2]  # indices, not the strings "0", "2"
+
+
+def test_schedules_by_hand() -> None:
+    from sb3_bonn.cli import parse_schedule
+
+    assert parse_schedule(0.01) == 0.01
+    assert parse_schedule("lin_0.02")(0.25) == pytest.approx(0.005)  # a quarter of the training left
+    held = parse_schedule("lin_0.003_from_0.4")
+    # Held for the first 40% of the training (progress remaining 1 to 0.6), then down to 0.
+    assert [held(p) for p in (1.0, 0.6, 0.3, 0.0)] == pytest.approx([0.003, 0.003, 0.0015, 0.0])
+    for bad, match in (("exp_0.1", "must be a number"), ("lin_x", "must be a number"), ("lin_0.1_from_1.5", r"\[0, 1\)")):
+        with pytest.raises(ValueError, match=match):
+            parse_schedule(bad)
