@@ -22,13 +22,14 @@ CartPole-v0:
       cost_warmup: 0.5
 
 # Lambda held at 0 for the first 5 M steps (the task is learned with y free), raised over the
-# next 7 M, then 18 M steps at lambda 1. With 20 M steps (10 M at lambda 1) the 5 seeds ended at
-# -6.2 and 45% obs (paper: -7.4 at 36%), seeds 2-4 still cutting their looks; 10 M more steps at
-# lambda 1 took seed 3 from 60% to 28% and seed 4 from 52% to 44% (benchmarks/README.md). The
-# earlier warm-up alone (-7.72 at 34% after 10 M steps on seed 0) let the acquisitions die on
-# seed 1 and, with 32 environments, on seed 0. 32 environments: 30 M steps in about 1,650 s;
-# a step then buys fewer updates once the episodes' lengths spread, and this schedule was checked
-# with 32.
+# next 7 M, then 18 M steps at lambda 1, over which the learning rate decays to 0. The 5 seeds:
+# 20 M steps (10 M at lambda 1), constant rate: -6.2 at 45% obs (paper: -7.4 at 36%); 30 M
+# steps, constant rate: -5.2 at 40% (seed 3 at 28%, the others 40-46%, their training rate
+# swinging by 0.05 from one million steps to the next); with the decay, seed 0 went from 46% to
+# 37% (benchmarks/README.md). The earlier warm-up alone (-7.72 at 34% after 10 M steps on seed
+# 0) let the acquisitions die on seed 1 and, with 32 environments, on seed 0. 32 environments:
+# 30 M steps in about 1,550 s; a step then buys fewer updates once the episodes' lengths
+# spread, and this schedule was checked with 32.
 Rooms3x3-v0:
   n_timesteps: !!float 3e7
   policy: 'BonnPolicy'
@@ -37,7 +38,7 @@ Rooms3x3-v0:
   cost_delay: 0.166667
   cost_warmup: 0.233333
   n_episodes: 32
-  learning_rate: 0.003
+  learning_rate: lin_0.003_from_0.4
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
@@ -50,6 +51,7 @@ Rooms3x3-v0:
       n_envs: 8
       cost_delay: 0.0
       cost_warmup: 0.8
+      learning_rate: 0.003
 
 # The settings of Rooms3x3-v0 on a 4 M step budget (benchmarks/README.md: the D-BONN runs).
 Rooms2x2-v0:
