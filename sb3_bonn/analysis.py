@@ -362,10 +362,13 @@ def analyze(
     # plotting libraries.
     walls = None
     if kind == "maze":
-        if not isinstance(gym.make(env_id).unwrapped, OracleMazeEnv):
+        probe = gym.make(env_id)
+        is_maze = isinstance(probe.unwrapped, OracleMazeEnv)
+        probe.close()
+        if not is_maze:
             raise ValueError(f"{env_id} is not the oracle maze")
     else:
-        k = rooms_per_side(env_id)
+        k = rooms_per_side(env_id)  # raises for an environment without rooms
         walls = rooms_walls(k) if kind == "trajectories" else None
     pyplot()
     if kind == "tsne":
