@@ -25,8 +25,8 @@ CartPole-v0:
 # next 7 M, then 18 M steps at lambda 1, over which the learning rate decays to 0. The 5 seeds:
 # 20 M steps (10 M at lambda 1), constant rate: -6.2 at 45% obs (paper: -7.4 at 36%); 30 M
 # steps, constant rate: -5.2 at 40% (seed 3 at 28%, the others 40-46%, their training rate
-# swinging by 0.05 from one million steps to the next); with the decay, seed 0 went from 46% to
-# 37% (benchmarks/README.md). The earlier warm-up alone (-7.72 at 34% after 10 M steps on seed
+# swinging by 0.05 from one million steps to the next); with the decay, -4.75 at 39% (seeds 1-2
+# under 36%, seeds 3-4 at 44-45%; benchmarks/README.md). The earlier warm-up alone (-7.72 at 34% after 10 M steps on seed
 # 0) let the acquisitions die on seed 1 and, with 32 environments, on seed 0. 32 environments:
 # 30 M steps in about 1,550 s; a step then buys fewer updates once the episodes' lengths
 # spread, and this schedule was checked with 32.
