@@ -138,7 +138,9 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
     kinds = ("start", *CELL_KINDS)
     kind_steps, kind_requests = dict.fromkeys(kinds, 0), dict.fromkeys(kinds, 0)
     kind_alone: dict[str, list[float]] = {kind: [] for kind in kinds}
+    per_episode: list[int] = []  # acquisitions of each episode, for the paper's %obs
     for episode in episodes:
+        before = acquisitions
         since, previous_room, here = None, None, episode.start
         for t, step in enumerate(episode.steps):
             n_steps += 1
@@ -163,6 +165,7 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
             junction_steps += step.junction
         if since is not None:
             lengths.append(since)
+        per_episode.append(acquisitions - before)
     stats: dict[str, float] = {
         "episodes": float(len(episodes)),
         "steps": float(n_steps),
@@ -170,9 +173,7 @@ def option_statistics(episodes: Sequence[Episode]) -> dict[str, float]:
         # Pooled over every step (the maze targets count requests per step) and, beside it, the
         # paper's %obs, averaged over episodes as evaluate() reports it.
         "acquisitions_per_step": acquisitions / max(n_steps, 1),
-        "obs_fraction": obs_fraction(
-            [sum(step.acquired for step in e.steps) for e in episodes], [max(len(e.steps), 1) for e in episodes]
-        ),
+        "obs_fraction": obs_fraction(per_episode, [max(len(e.steps), 1) for e in episodes]),
         "acquisitions_per_episode": acquisitions / max(len(episodes), 1),
         "mean_option_length": float(np.mean(lengths)) if lengths else float("nan"),
         "reward_mean": float(np.mean([e.reward for e in episodes])),

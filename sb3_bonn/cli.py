@@ -21,7 +21,6 @@ from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback
-from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EpisodicPolicyGradient, vectorize
@@ -235,7 +234,8 @@ def _same_setting(value: Any, wanted: Any) -> bool:
 class HeldLinearSchedule:
     """
     ``start`` for the first ``hold`` of the training, then a linear decay to zero at its end:
-    a learning rate kept while the task is learned and decayed once the cost is at its full value.
+    a learning rate kept while the task is learned and decayed once the cost is at its full value
+    (``hold=0`` is rl-zoo3's ``lin_<number>``, a decay over the whole training).
 
     :param start: the value held.
     :param hold: the fraction of the training it is held for, in ``[0, 1)``.
@@ -253,7 +253,7 @@ class HeldLinearSchedule:
         return f"HeldLinearSchedule(start={self.start}, hold={self.hold})"
 
 
-def parse_schedule(rate: float | str) -> float | LinearSchedule | HeldLinearSchedule:
+def parse_schedule(rate: float | str) -> float | HeldLinearSchedule:
     """
     A number; rl-zoo3's ``lin_<number>``, a value that decays linearly to zero over the training;
     or ``lin_<number>_from_<fraction>``, held for the first ``fraction`` of the training and then
@@ -271,7 +271,7 @@ def parse_schedule(rate: float | str) -> float | LinearSchedule | HeldLinearSche
         start, held = float(value), float(hold) if sep else 0.0
     except ValueError:
         raise ValueError(wrong) from None
-    return HeldLinearSchedule(start, held) if sep else LinearSchedule(start, 0.0, 1.0)
+    return HeldLinearSchedule(start, held)
 
 
 def build(

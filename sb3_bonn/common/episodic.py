@@ -114,6 +114,16 @@ class EpisodeVecEnv(DummyVecEnv):
         self.buf_infos = _StepInfos(self.buf_infos)
 
 
+def env_copies(env: EnvSource, n_envs: int) -> int:
+    """
+    How many environments :func:`vectorize` makes of ``env``.
+
+    :param env: the environment source.
+    :param n_envs: copies of an id or of a function.
+    """
+    return env.num_envs if isinstance(env, VecEnv) else 1 if isinstance(env, gym.Env) else n_envs
+
+
 def vectorize(
     env: EnvSource,
     n_envs: int = 1,
@@ -244,7 +254,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             raise ValueError(f"ent_coef and vf_coef must be >= 0, got {ent_coef} and {vf_coef}")
         if not callable(learning_rate) and learning_rate <= 0:
             raise ValueError(f"learning_rate must be > 0, got {learning_rate}")
-        copies = env.num_envs if isinstance(env, VecEnv) else 1 if isinstance(env, gym.Env) else n_envs
+        copies = env_copies(env, n_envs)
         if n_envs > 1 and copies != n_envs:
             raise ValueError(
                 f"n_envs={n_envs} makes copies of an id or a function; this environment is {copies}: "
@@ -339,9 +349,8 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         """
         model = super().load(path, None, device, custom_objects, print_system_info, force_reset, **kwargs)
         if env is not None:
-            vec_env = model.prepare_env(env, n_envs=model.n_envs)
-            model.n_envs = vec_env.num_envs  # load, unlike set_env, takes another number of environments
-            model.set_env(vec_env, force_reset)
+            model.n_envs = env_copies(env, model.n_envs)  # load, unlike set_env, takes another number
+            model.set_env(env, force_reset)
         return model
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
