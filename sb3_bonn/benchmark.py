@@ -434,7 +434,8 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
         f"{EVAL_EPISODES} stochastic evaluation episodes per run (the authors' protocol), the deterministic "
         "policy beside; mean ± std over seeds. Reward is the task reward, without the acquisition cost; "
         "obs is acquisitions / steps. Met: BONN >= the paper's reward at <= its obs; R-PG within 2% of "
-        "the paper's (the rooms at ε 0: within 1.0 of the current-room limit); a control: BONN above it.",
+        "the paper's (the rooms at ε 0: within 1.0 of the current-room limit); a control: BONN above it. "
+        "The coin's deterministic columns are left out: below a rate of 0.5 its most likely choice is never to look.",
         "",
         "| env | ε | algo | λ | seeds | reward | obs | det. reward | det. obs | paper | met | steps | wall s/run |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -455,10 +456,11 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
             env, float(eps), algo, float(cost) if cost else None, means[(env, eps, algo, cost)],
             sum(values["obs_fraction"]) / len(rs), means.get((env, eps, "bonn", cost)),
         )  # fmt: skip
+        det = ["-", "-"] if algo == "bonn-coin" else [_mean_std(values[k]) for k in ("det_reward_mean", "det_obs_fraction")]
         lines.append(
             f"| {env} | {eps} | {algo} | {cost or '-'} | {len(rs)} | {_mean_std(values['reward_mean'])} | "
-            f"{_mean_std(values['obs_fraction'])} | {_mean_std(values['det_reward_mean'])} | "
-            f"{_mean_std(values['det_obs_fraction'])} | {f'{paper[0]} at {paper[1]:.0%}' if paper else '-'} | "
+            f"{_mean_std(values['obs_fraction'])} | {det[0]} | {det[1]} | "
+            f"{f'{paper[0]} at {paper[1]:.0%}' if paper else '-'} | "
             f"{met} | {sum(values['timesteps']) / len(rs):.0f} | {sum(values['wall_s']) / len(rs):.0f} |"
         )
     rooms = sorted({(r["env"], float(r["epsilon"])) for r in results if r["env"].startswith("Rooms")})
@@ -527,10 +529,13 @@ def run_table1(
         return [r for r in read_results(results) if r["key"] in keys]
 
     learned = sweep(table1_specs(selected, seeds, timesteps))
-    controls = sweep(control_specs(r for r in learned if r["algo"] == "bonn"))
+    sweep(control_specs(r for r in learned if r["algo"] == "bonn"))
     report = out / f"{name}.md"
     ran = len(read_results(results)) - before
-    write_text(report, table1_report(learned + controls, time.perf_counter() - start, ran))
+    # Every row of the results file on this sweep's budget, not only this sweep's rows: a sweep
+    # of some rows keeps the others in the report.
+    budget = [r for r in read_results(results) if json.loads(r["key"])["timesteps"] == timesteps]
+    write_text(report, table1_report(budget, time.perf_counter() - start, ran))
     log(f"wrote {results} and {report}")
     if failures:
         raise RuntimeError("\n".join(failures))

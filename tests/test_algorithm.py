@@ -258,8 +258,10 @@ def test_evaluate_counts_acquisitions_and_task_reward() -> None:
     assert set(result) == {"reward_mean", "reward_std", "obs_fraction", "acquisitions_mean", "length_mean"}
     with pytest.raises(ValueError, match="n_eval_episodes"):
         evaluate(rpg, "CartPole-v1", n_eval_episodes=0)
-    with pytest.raises(ValueError, match="spaces do not match"):
+    with pytest.raises(ValueError, match="must hold AcquisitionWrapper"):
         evaluate(model, make_vec_env("CartPole-v1", n_envs=2), n_eval_episodes=2)  # not wrapped for BONN
+    with pytest.raises(ValueError, match="n_envs"):
+        evaluate(rpg, "CartPole-v1", n_eval_episodes=2, n_envs=0)
 
 
 def test_wrapped_environments_are_used_as_they_are() -> None:
@@ -289,6 +291,9 @@ def test_wrapped_environments_are_used_as_they_are() -> None:
         (lambda: BONN("BonnPolicy", "CartPole-v1", acquisition_cost=-0.5), ValueError, ">= 0"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", low_level=[9]), IndexError, "out of range"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", n_episodes=0), ValueError, "n_episodes"),
+        (lambda: BONN("BonnPolicy", "CartPole-v1", n_episodes=2.5), ValueError, "an integer"),
+        (lambda: BONN("BonnPolicy", "Rooms2x2-v0", low_level="position"), TypeError, r"write \['position'\]"),
+        (lambda: BONN("BonnPolicy", "CartPole-v1", policy_kwargs=dict(gate_rate=0.1)), ValueError, "control gate"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", baseline="critic"), ValueError, "baseline"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", cost_warmup=2.0), ValueError, "cost_warmup"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", cost_delay=0.6, cost_warmup=0.6), ValueError, "cost_delay"),
@@ -449,3 +454,50 @@ def test_a_policy_saved_alone_loads_and_acts_the_same(tmp_path: Path, algo: str)
     np.testing.assert_array_equal(actions, again)
     for a, b in zip(state, state_again, strict=True):
         np.testing.assert_allclose(a, b)
+
+
+def test_load_with_another_number_of_environments_goes_on_training(tmp_path: Path) -> None:
+    model = make("rpg", n_episodes=4, seed=0)
+    model.save(tmp_path / "m.zip")
+    loaded = RPG.load(tmp_path / "m.zip", env=make_vec_env("CartPole-v1", n_envs=4))
+    assert loaded.env.num_envs == loaded.rollout_buffer.n_envs == 4  # the buffer is sized for them
+    loaded.learn(50)
+    assert loaded.num_timesteps >= 50
+    with pytest.raises(ValueError, match="keeps the number of environments"):
+        loaded.set_env(make_vec_env("CartPole-v1", n_envs=2))
+
+
+def test_an_environment_wrapped_otherwise_than_the_model_is_refused(tmp_path: Path) -> None:
+    model = make("bonn", n_episodes=2, seed=0)
+    for other in (AcquisitionWrapper(gym.make("CartPole-v1"), 5.0), AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, [0])):
+        with pytest.raises(ValueError, match=r"this model has acquisition_cost=0\.5, low_level=None"):
+            model.set_env(other)
+    model.save(tmp_path / "m.zip")
+    with pytest.raises(ValueError, match=r"wrapped with acquisition_cost=5\.0"):
+        BONN.load(tmp_path / "m.zip", env=AcquisitionWrapper(gym.make("CartPole-v1"), 5.0))
+
+
+def test_a_wrapped_plain_environment_is_monitored_under_the_wrapper() -> None:
+    model = make("bonn", n_episodes=2, seed=0)
+    vec_env = model.prepare_env(AcquisitionWrapper(gym.make("CartPole-v1"), 0.5))
+    vec_env.reset()
+    for _ in range(500):  # always acquiring at 0.5: the Monitor must see CartPole's 1 a step
+        _, rewards, dones, infos = vec_env.step(np.array([[1, 0]]))
+        if dones[0]:
+            break
+    assert rewards[0] == 0.5
+    assert infos[0]["episode"]["r"] == infos[0]["episode"]["l"] > 0
+    hidden = gym.wrappers.TimeAwareObservation(AcquisitionWrapper(gym.make("CartPole-v1"), 0.5), flatten=False)
+    with pytest.raises(ValueError, match="put a Monitor under the AcquisitionWrapper"):
+        model.prepare_env(hidden)
+
+
+def test_lambda_never_falls_when_training_goes_on() -> None:
+    model = make("bonn", n_episodes=2, seed=0, cost_warmup=0.8)
+    model.learn(200)
+    reached = model.logger.name_to_value["train/acquisition_cost"]
+    assert 0.0 < reached <= 0.5
+    collect(model)
+    model._current_progress_remaining = 1.0  # where the progress of a new learn call starts
+    model._training_rewards(model.rollout_buffer.get())
+    assert model.logger.name_to_value["train/acquisition_cost"] == reached

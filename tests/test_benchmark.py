@@ -116,6 +116,8 @@ def test_table1_report_means_over_seeds_and_marks_the_controls() -> None:
     assert "| 2 | 199.5 ± 0.5 | 0.06 ± 0.01 |" in lines["bonn"]
     assert "| 199.7 at 6% | no |" in lines["bonn"]
     assert "| - | yes |" in lines["bonn-coin"]
+    assert "| 0.06 ± 0 | - | - |" in lines["bonn-coin"]  # its most likely choice never looks: no det. figures
+    assert "| 0.06 ± 0 | 199.6 ± 0 | 0.06 ± 0 |" in lines["bonn-periodic"]
     assert "| - | no |" in lines["bonn-periodic"]
     report = table1_report(rows, wall_s=12.0, ran=2)
     assert "The 4 runs took 40 s of training" in report
@@ -186,6 +188,12 @@ def test_table1_with_a_failed_run_writes_what_finished_then_raises(tmp_path: Pat
     report = (tmp_path / "table1.md").read_text()
     assert "| bonn-coin | 0.5 |" in report
     assert "| rpg |" not in report
+    # A sweep of another row keeps the rows already in the results file in its report.
+    with pytest.raises(RuntimeError):
+        benchmark.run_table1(seeds=1, rows=["CartPole-v0:0"], out=tmp_path, log=lambda _: None)
+    report = (tmp_path / "table1.md").read_text()
+    assert "| CartPole-v0 | 0.0 | bonn | 0.5 |" in report
+    assert "| CartPole-v0 | 0.25 | bonn | 0.5 |" in report
 
 
 def test_write_text_replaces_a_file_whole(tmp_path: Path) -> None:

@@ -1,6 +1,9 @@
 # BONN hyperparameters, laid out as rl-zoo3's files: one entry per environment id, constructor
 # keywords of sb3_bonn.BONN, n_timesteps and policy as in rl-zoo3, policy_kwargs as a "dict(...)"
-# string; and `variants`, which only sb3-bonn reads (see README.md).
+# string; and `variants` and the `lin_<rate>_from_<f>` schedule (a rate held for the fraction f of
+# the training, then decayed to 0), which only sb3-bonn reads (see README.md): rl-zoo3 would drop
+# the hold and pass `variants` on as a keyword, and its environments reach BONN unwrapped unless an
+# `env_wrapper` entry names sb3_bonn.AcquisitionWrapper.
 # What was tried is written down in benchmarks/README.md.
 CartPole-v0:
   n_timesteps: !!float 3e6

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.env_util import is_wrapped
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -15,7 +16,7 @@ from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 from sb3_bonn.common.buffers import EpisodeBatch
 from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, step_mean
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
-from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel
+from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel, as_low_level
 
 DEFAULT_ACQUISITION_COST = 0.5
 
@@ -40,7 +41,9 @@ class BONN(EpisodicPolicyGradient):
         is the blind setting.
     :param cost_warmup: fraction of the training during which lambda rises linearly from 0 to
         ``acquisition_cost`` in the training reward (the authors' optional warm-up; 0: none).
-        The rewards logged and evaluated are unaffected.
+        The rewards logged and evaluated are unaffected. The schedules follow the progress of
+        the ``learn`` call, as SB3's learning-rate schedules do, but lambda never falls below the
+        highest value it reached: training on after a ``load`` or a first ``learn`` keeps it.
     :param cost_delay: fraction of the training, before the warm-up, during which lambda is 0
         in the training reward (acquisitions free while the option code forms; 0: none). Not in
         the paper.
@@ -80,18 +83,20 @@ class BONN(EpisodicPolicyGradient):
         if gate_ent_coef < 0:
             raise ValueError(f"gate_ent_coef must be >= 0, got {gate_ent_coef}")
         self.acquisition_cost = acquisition_cost
-        self.low_level = None if low_level is None else list(low_level)
+        self.low_level = as_low_level(low_level)
         self.cost_warmup = cost_warmup
         self.cost_delay = cost_delay
         self.gate_ent_coef = gate_ent_coef
+        self._cost_reached = 0.0
         if isinstance(env, (gym.Env, VecEnv)):
             self._adopt_wrapper_settings(env)
         if self.acquisition_cost is None:
             self.acquisition_cost = DEFAULT_ACQUISITION_COST
         super().__init__(policy, env, **kwargs)
 
-    def _adopt_wrapper_settings(self, env: GymEnv) -> None:
-        """Take the cost and split of an already wrapped environment, refusing conflicting ones."""
+    @staticmethod
+    def _wrapper_settings(env: GymEnv) -> tuple[float, list[Any] | None] | None:
+        """The cost and split an environment is already wrapped with (``None`` if it is not)."""
         if isinstance(env, VecEnv):
             wrapped = env.env_is_wrapped(AcquisitionWrapper)
             if not all(wrapped):
@@ -105,19 +110,54 @@ class BONN(EpisodicPolicyGradient):
             costs = [env.get_wrapper_attr("acquisition_cost")]
             low_levels = [env.get_wrapper_attr("low_level")]
         else:
+            return None
+        if len(set(costs)) != 1 or any(level != low_levels[0] for level in low_levels):
+            raise ValueError(f"the environments of the VecEnv are wrapped differently: costs {costs}, low_level {low_levels}")
+        return costs[0], low_levels[0]
+
+    def _adopt_wrapper_settings(self, env: GymEnv) -> None:
+        """Take the cost and split of an already wrapped environment where none were passed."""
+        settings = self._wrapper_settings(env)
+        if settings is None:
             return
-        if len(set(costs)) != 1:
-            raise ValueError(f"the environments of the VecEnv have different acquisition costs: {costs}")
-        if self.acquisition_cost is not None and float(self.acquisition_cost) != costs[0]:
+        cost, low_level = settings
+        if self.acquisition_cost is not None and float(self.acquisition_cost) != cost:
             raise ValueError(
-                f"the environment is wrapped with acquisition_cost={costs[0]} but acquisition_cost="
+                f"the environment is wrapped with acquisition_cost={cost} but acquisition_cost="
                 f"{self.acquisition_cost} was passed: pass one or the other"
             )
-        if self.low_level is not None and self.low_level != low_levels[0]:
+        if self.low_level is not None and self.low_level != low_level:
             raise ValueError(
-                f"the environment is wrapped with low_level={low_levels[0]} but low_level={self.low_level} was passed"
+                f"the environment is wrapped with low_level={low_level} but low_level={self.low_level} was passed"
             )
-        self.acquisition_cost, self.low_level = costs[0], low_levels[0]
+        self.acquisition_cost, self.low_level = cost, low_level
+
+    def prepare_env(self, env: EnvSource, n_envs: int = 1, seed: int | None = None) -> VecEnv:
+        """
+        :meth:`EpisodicPolicyGradient.prepare_env` for BONN: an environment already wrapped must
+        carry this model's cost and split (``set_env``, ``load`` and the evaluation meet
+        environments after the constructor chose them), and a plain one wrapped without a
+        ``Monitor`` gets it under the acquisition wrapper, where it records the task's reward.
+
+        :param env: a registered id, a function making an environment, a ``gymnasium.Env`` or a ``VecEnv``.
+        :param n_envs: number of copies of an id or a function.
+        :param seed: seed of the copies.
+        :return: the vectorised, wrapped environment.
+        """
+        settings = self._wrapper_settings(env) if isinstance(env, (gym.Env, VecEnv)) else None
+        if settings is not None and (settings[0] != self.acquisition_cost or settings[1] != self.low_level):
+            raise ValueError(
+                f"the environment is wrapped with acquisition_cost={settings[0]}, low_level={settings[1]}; "
+                f"this model has acquisition_cost={self.acquisition_cost}, low_level={self.low_level}"
+            )
+        if isinstance(env, gym.Env) and settings is not None and not is_wrapped(env, Monitor):
+            if not isinstance(env, AcquisitionWrapper):
+                raise ValueError(
+                    "the environment is wrapped in AcquisitionWrapper under other wrappers and has no Monitor: "
+                    "put a Monitor under the AcquisitionWrapper (or pass the unwrapped environment)"
+                )
+            env = AcquisitionWrapper(Monitor(env.env), env.acquisition_cost, env.low_level)
+        return super().prepare_env(env, n_envs, seed)
 
     def _wrap_base_env(self, env: gym.Env) -> gym.Env:
         if is_wrapped(env, AcquisitionWrapper):
@@ -126,7 +166,7 @@ class BONN(EpisodicPolicyGradient):
         return AcquisitionWrapper(env, self.acquisition_cost, self.low_level)
 
     def current_acquisition_cost(self) -> float:
-        """The lambda of the training reward now, with the delay and the warm-up applied."""
+        """The lambda of the schedule now, delay and warm-up applied (training uses the highest reached)."""
         assert self.acquisition_cost is not None
         progress = 1.0 - self._current_progress_remaining - self.cost_delay
         if progress < 0.0:
@@ -146,7 +186,10 @@ class BONN(EpisodicPolicyGradient):
     def _training_rewards(self, batch: EpisodeBatch) -> np.ndarray:
         """``r - lambda_now * sigma``: the environment charged the full lambda, the warm-up gives part back."""
         assert self.acquisition_cost is not None
-        cost_now = self.current_acquisition_cost()
+        # lambda never falls back: a model that goes on learning (loaded, or with a second learn
+        # call, whose progress starts again) is not retrained at a lower cost than it reached.
+        cost_now = max(self.current_acquisition_cost(), self._cost_reached)
+        self._cost_reached = cost_now
         self.logger.record("train/acquisition_cost", cost_now)
         sigma = self.policy.acquisitions(batch.actions.cpu().numpy())
         return batch.rewards + (self.acquisition_cost - cost_now) * sigma * batch.mask.cpu().numpy()

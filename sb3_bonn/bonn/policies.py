@@ -120,6 +120,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             raise ValueError(f"gate must be 'learned', 'coin' or 'periodic', got {gate!r}")
         if gate != "learned" and (gate_rate is None or not 0.0 < gate_rate <= 1.0):
             raise ValueError(f"the {gate} gate needs a gate_rate in (0, 1], got {gate_rate}")
+        if gate == "learned" and gate_rate is not None:
+            raise ValueError(f"gate_rate={gate_rate} is the rate of a control gate; the learned gate takes none")
         if n_options is not None and (int(n_options) != n_options or n_options < 1):
             raise ValueError(f"n_options must be an integer >= 1 (or None for continuous options), got {n_options}")
         super().__init__(

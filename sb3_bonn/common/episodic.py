@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import warnings
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -174,10 +175,17 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
 
         loss = -sum_t log pi(choice_t) (R_t - b_t) / N  -  ent_coef * entropy  +  vf_coef * value loss
 
-    with ``N`` the number of steps in the batch (as in the authors' code), less any bonus a
+    with ``N`` the number of steps in the batch, less any bonus a
     subclass adds through :meth:`_extra_bonus` (BONN's ``gate_ent_coef``). The policy says what
     its choices are (for BONN ``sigma_t`` and ``a_t``, with one shared advantage) through
     :meth:`EpisodicRecurrentPolicy.evaluate_episodes`; everything else lives here.
+
+    Departure from the paper: equations (2) and (4) average over the ``M`` episodes of the batch,
+    the authors' code over its ``N`` steps, which this follows. Within a batch the two differ by
+    the constant ``N / M`` (the direction of the step is the same, every step of every episode
+    weighing alike in both); across batches the per-step average keeps the scale of the gradient
+    from growing with the episodes' lengths, which Adam and the norm clipping would otherwise
+    see as a change of step size as the agent learns to end its episodes sooner (or later).
 
     Episodes and updates: every collection starts by resetting the environments, and the first
     ``n_episodes`` episodes started are recorded whole, so every episode an update learns from
@@ -240,14 +248,14 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        if n_episodes < 1:
-            raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+        if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
+            raise ValueError(f"n_episodes is a number of complete episodes, an integer >= 1; got {n_episodes!r}")
         if baseline not in ("moving_average", "value", "none"):
             raise ValueError(f"baseline must be 'moving_average', 'value' or 'none', got {baseline!r}")
         if not 0.0 < gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {gamma}")
-        if n_envs < 1:
-            raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
         if max_grad_norm is not None and max_grad_norm <= 0:
             raise ValueError(f"max_grad_norm must be > 0 or None, got {max_grad_norm}")
         if ent_coef < 0 or vf_coef < 0:
@@ -259,6 +267,12 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             raise ValueError(
                 f"n_envs={n_envs} makes copies of an id or a function; this environment is {copies}: "
                 "pass an id, or a VecEnv of n_envs environments"
+            )
+        if env is not None and copies > n_episodes:
+            warnings.warn(
+                f"{copies} environments for {n_episodes} episodes per update: the environments beyond the "
+                "first n_episodes record nothing, yet their steps count toward total_timesteps",
+                stacklevel=2,
             )
         self.moving_average = MovingAverageBaseline(baseline_rate)
         if env is not None:
@@ -322,7 +336,13 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         :param env: an id, a function making an environment, a ``gymnasium.Env`` or a ``VecEnv``.
         :param force_reset: reset the environments before the next training.
         """
-        super().set_env(self.prepare_env(env, n_envs=self.n_envs), force_reset)
+        vec_env = self.prepare_env(env, n_envs=self.n_envs)
+        if vec_env.num_envs != self.n_envs:
+            raise ValueError(
+                f"set_env keeps the number of environments: this model has {self.n_envs}, the environment "
+                f"{vec_env.num_envs}; load the model with {type(self).__name__}.load(path, env=...) to change it"
+            )
+        super().set_env(vec_env, force_reset)
 
     @classmethod
     def load(  # type: ignore[override]
@@ -347,9 +367,12 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         :param force_reset: reset the environments before the next training.
         :param kwargs: attributes to set on the loaded model, as in SB3.
         """
+        if isinstance(env, (gym.Env, VecEnv)) and "n_envs" not in kwargs:
+            # load, unlike set_env, takes another number of environments: the episode buffer that
+            # load builds must be sized for them (an id or a function keeps the saved number).
+            kwargs["n_envs"] = env_copies(env, 1)
         model = super().load(path, None, device, custom_objects, print_system_info, force_reset, **kwargs)
         if env is not None:
-            model.n_envs = env_copies(env, model.n_envs)  # load, unlike set_env, takes another number
             model.set_env(env, force_reset)
         return model
 

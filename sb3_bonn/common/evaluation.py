@@ -39,6 +39,8 @@ def evaluate(
     """
     if n_eval_episodes < 1:
         raise ValueError(f"n_eval_episodes must be >= 1, got {n_eval_episodes}")
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
     if seed is not None:
         th.manual_seed(seed)
     n_envs = min(n_envs, n_eval_episodes)

@@ -15,6 +15,20 @@ from sb3_bonn_envs.noise import check_epsilon, noisy_action
 LowLevel = Sequence[int] | Sequence[str] | None
 
 
+def as_low_level(low_level: LowLevel) -> list[Any] | None:
+    """
+    ``low_level`` as a list (or ``None``, the blind setting), a bare string refused.
+
+    :param low_level: the keys or indices that go to ``x``.
+    :raises TypeError: for a string, which would otherwise be read as a list of its letters.
+    """
+    if low_level is None:
+        return None
+    if isinstance(low_level, (str, bytes)):
+        raise TypeError(f"low_level is a list of keys or indices, got the string {low_level!r}: write [{low_level!r}]")
+    return list(low_level)
+
+
 def _flat_bounds(space: spaces.Space) -> tuple[np.ndarray, np.ndarray]:
     """Bounds of ``space`` once flattened by :func:`gymnasium.spaces.flatten`, as float32."""
     flat = spaces.flatten_space(space)
@@ -65,12 +79,13 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
             raise ValueError(f"acquisition_cost must be a finite number, got {acquisition_cost!r}")
         if acquisition_cost < 0:
             raise ValueError(f"acquisition_cost must be >= 0, got {acquisition_cost}")
+        low_level = as_low_level(low_level)
         self._x_select, self._y_select, x_low, x_high, y_low, y_high = self._split(env.observation_space, low_level)
         # Recorded so that gymnasium can rebuild the wrapped environment from its spec.
         gym.utils.RecordConstructorArgs.__init__(self, acquisition_cost=acquisition_cost, low_level=low_level)
         gym.Wrapper.__init__(self, env)
         self.acquisition_cost = float(acquisition_cost)
-        self.low_level = None if low_level is None else list(low_level)
+        self.low_level = low_level
         self.n_actions = int(env.action_space.n)
         self._action_start = int(env.action_space.start)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
