@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import io
 import json
 import multiprocessing
@@ -40,6 +41,8 @@ class RunSpec:
     :param timesteps: training steps (``None``: the hyperparameter file's).
     :param gate: BONN's acquisition gate: ``"learned"``, or a control, ``"coin"`` or ``"periodic"``.
     :param gate_rate: the acquisition rate of a control gate.
+    :param settings: a fingerprint of the hyperparameters the run trains with (:func:`with_settings`;
+        a sweep fills it in), so that a changed hyperparameter file does not match older runs.
     """
 
     env: str
@@ -51,6 +54,7 @@ class RunSpec:
     timesteps: int | None = None
     gate: str = "learned"
     gate_rate: float | None = None
+    settings: str | None = None
 
     @property
     def key(self) -> str:
@@ -88,6 +92,22 @@ class RunSpec:
         if self.timesteps is not None:
             parts.append(f"steps{self.timesteps}")
         return "_".join([*parts, f"seed{self.seed}"])
+
+
+def with_settings(spec: RunSpec, hyperparams: str | None = None) -> RunSpec:
+    """
+    ``spec`` with the fingerprint of the hyperparameters it trains with: the entry of its
+    algorithm's file for its environment, with the variants of its setting applied.
+
+    :param spec: the run.
+    :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
+    """
+    from sb3_bonn.cli import load_hyperparams
+
+    low_level = list(spec.low_level) if spec.low_level is not None else None
+    params = load_hyperparams(spec.algo, spec.env, hyperparams, spec.epsilon, spec.acquisition_cost, low_level)
+    text = json.dumps(params, sort_keys=True, default=repr)
+    return dataclasses.replace(spec, settings=hashlib.sha256(text.encode()).hexdigest()[:12])
 
 
 def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str | None = None) -> dict[str, Any]:
@@ -207,8 +227,10 @@ def run_sweep(
     runner: Callable[[RunSpec, str | None, str | None], dict[str, Any]] = execute,
 ) -> list[dict[str, str]]:
     """
-    Run every spec not already in ``results``, ``workers`` processes at a time, appending each
-    finished run to the CSV as soon as it ends, with a progress line of runs done and time left.
+    Run every spec not already in ``results`` under the same hyperparameters (:func:`with_settings`:
+    a run trained under other settings of the files is trained again), ``workers`` processes at a
+    time, appending each finished run to the CSV as soon as it ends, with a progress line of runs
+    done and time left.
     Every setting is built once first (:func:`check_specs`). A run that fails is logged and the
     others go on; the sweep raises at the end, naming the failed runs.
 
@@ -226,6 +248,7 @@ def run_sweep(
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     results = Path(results)
+    specs = [with_settings(s, hyperparams) for s in specs]
     done = {r["key"] for r in read_results(results)}
     todo = [s for s in dict.fromkeys(specs) if s.key not in done]
     total = len(set(specs))
@@ -525,7 +548,7 @@ def run_table1(
             run_sweep(specs, results, workers, tensorboard_log, log=log)
         except RuntimeError as error:
             failures.append(str(error))
-        keys = {s.key for s in specs}
+        keys = {with_settings(s).key for s in specs}
         return [r for r in read_results(results) if r["key"] in keys]
 
     learned = sweep(table1_specs(selected, seeds, timesteps))

@@ -16,6 +16,7 @@ from sb3_bonn.benchmark import (
     table1_rows,
     table1_specs,
     table1_verdict,
+    with_settings,
 )
 from sb3_bonn.cli import main
 
@@ -131,6 +132,38 @@ def fail_on_seed_1(spec: RunSpec, tensorboard_log: str | None, hyperparams: str 
     return execute(spec, tensorboard_log, hyperparams)
 
 
+def instant_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
+    """A runner that trains nothing: the row a run would write, at once."""
+    row = dict.fromkeys(FIELDS, "0")
+    row.update(key=spec.key, env=spec.env, epsilon=spec.epsilon, algo=spec.label, seed=spec.seed, low_level="",
+               reward_mean=1.0, obs_fraction=1.0, wall_s=0.1, **{"lambda": ""})  # fmt: skip
+    return row
+
+
+def test_a_changed_hyperparameter_file_does_not_match_older_runs(tmp_path: Path) -> None:
+    hyperparams = tmp_path / "rpg.yml"
+    hyperparams.write_text("CartPole-v1:\n  n_episodes: 4\n  learning_rate: 0.01\n")
+    spec = RunSpec("CartPole-v1", "rpg", 0, timesteps=200)
+    assert with_settings(spec, str(hyperparams)) == with_settings(spec, str(hyperparams))
+    logs: list[str] = []
+
+    def sweep() -> None:
+        run_sweep([spec], tmp_path / "runs.csv", 1, hyperparams=str(hyperparams), log=logs.append, runner=instant_run)
+
+    sweep()
+    sweep()
+    assert logs[0].startswith("0 of 1 runs already")
+    assert any(line.startswith("1 of 1 runs already") for line in logs)
+    hyperparams.write_text("CartPole-v1:\n  n_episodes: 4\n  learning_rate: 0.02\n")
+    logs.clear()
+    sweep()  # the same run under another learning rate is another run
+    assert logs[0].startswith("0 of 1 runs already")
+    assert len(read_results(tmp_path / "runs.csv")) == 2
+    # A variant of the file's entry is part of a run's settings: the noisy rooms' R-PG decays its rate.
+    rooms = [with_settings(RunSpec("Rooms3x3-v0", "rpg", 0, epsilon=eps)).settings for eps in (0.0, 0.25)]
+    assert rooms[0] != rooms[1]
+
+
 def test_a_failed_run_does_not_lose_the_others(tmp_path: Path) -> None:
     path = tmp_path / "runs.csv"
     specs = [RunSpec("CartPole-v1", "rpg", seed, timesteps=200) for seed in range(3)]
@@ -169,12 +202,13 @@ def test_controls_of_a_run_with_a_low_level_can_be_swept() -> None:
 def test_table1_with_a_failed_run_writes_what_finished_then_raises(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import sb3_bonn.benchmark as benchmark
 
-    def fake_sweep(specs, results, *args, **kwargs):  # every run but R-PG finishes, instantly
+    def fake_sweep(specs, results, *args, **kwargs):  # every run but R-PG finishes, instantly, keyed as a sweep keys it
         for spec in specs:
             if spec.algo != "rpg":
                 row = dict.fromkeys(FIELDS, "1")
-                row.update(key=spec.key, env=spec.env, epsilon=spec.epsilon, algo=spec.label, seed=spec.seed,
-                           low_level="", obs_fraction="0.25", **{"lambda": spec.acquisition_cost or ""})  # fmt: skip
+                row.update(key=benchmark.with_settings(spec).key, env=spec.env, epsilon=spec.epsilon,
+                           algo=spec.label, seed=spec.seed, low_level="", obs_fraction="0.25",
+                           **{"lambda": spec.acquisition_cost or ""})  # fmt: skip
                 benchmark._append(Path(results), row)
         if any(spec.algo == "rpg" for spec in specs):
             raise RuntimeError("1 of 4 runs failed")
