@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
@@ -89,13 +90,51 @@ def test_policy_loss_by_hand(baseline: str) -> None:
     assert model.logger.name_to_value["train/policy_loss"] == pytest.approx(expected, rel=1e-4)
 
 
+def test_the_update_is_the_gradient_of_equation_4_by_hand() -> None:
+    # With the gate's logit fixed to c and the actor's logits to 0, every log-probability is known:
+    # log P(sigma) + log 1/2, and one plain SGD step moves c by lr / N * sum (sigma - p)(R* - b) and
+    # the action biases by lr / N * sum (1[a = j] - 1/2)(R* - b), the budgeted return R* of r - 0.5 sigma.
+    lr, c = 0.1, 0.4
+    model = make("bonn", n_episodes=4, n_envs=2, seed=2, gamma=0.9, max_grad_norm=None, learning_rate=lr,
+                 policy_kwargs=dict(optimizer_class=th.optim.SGD))  # fmt: skip
+    policy = model.policy
+    with th.no_grad():
+        for layer, bias in ((policy.acquisition_net, c), (policy.action_net, 0.0)):
+            layer.weight.zero_()
+            layer.bias.fill_(bias)
+    model.moving_average.update(np.full((500, 1), 3.0), np.ones((500, 1), dtype=bool))
+    collect(model)
+    batch = model.rollout_buffer.get()
+    mask = batch.mask.numpy()
+    sigma, action = batch.actions[..., 0].numpy(), batch.actions[..., 1].numpy()
+    p = 1 / (1 + np.exp(-c))
+    log_p = np.where(sigma == 1, np.log(p), np.log(1 - p)) + np.log(0.5)
+    np.testing.assert_allclose(batch.log_probs.numpy()[mask], log_p[mask], rtol=1e-5)  # the gate's choice counts
+    returns = discounted_returns(batch.rewards, mask, 0.9)
+    np.testing.assert_allclose((batch.rewards * mask).sum(0), batch.lengths - 0.5 * (sigma * mask).sum(0))
+    advantage = (returns - 3.0) * mask
+    n = mask.sum()
+    gate_bias, action_bias = policy.acquisition_net.bias.item(), policy.action_net.bias.detach().numpy().copy()
+    model.train()
+    assert policy.acquisition_net.bias.item() - gate_bias == pytest.approx(lr / n * ((sigma - p) * advantage).sum(), rel=1e-4)
+    for j in range(2):
+        step = lr / n * (((action == j) - 0.5) * advantage).sum()
+        assert policy.action_net.bias[j].item() - action_bias[j] == pytest.approx(step, rel=1e-4, abs=1e-7)
+    # The baseline then moves halfway toward the batch's mean budgeted return at each step.
+    reached = mask.sum(1)
+    batch_mean = (returns * mask).sum(1) / reached
+    np.testing.assert_allclose(model.moving_average(len(reached)), 0.5 * 3.0 + 0.5 * batch_mean)
+
+
 def test_training_changes_parameters_and_logs() -> None:
     model = make("bonn", n_episodes=4, n_envs=2, seed=0)
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(200)
     assert model._n_updates >= 1
-    changed = [not th.equal(a, b) for a, b in zip(before, model.policy.parameters(), strict=True)]
-    assert any(changed)
+    moved = {name: not th.equal(a, b) for (name, b), a in zip(model.policy.named_parameters(), before, strict=True)}
+    for part in ("x_net", "y_net", "acquisition_net", "option_net", "actor_gru", "action_net"):
+        assert all(v for k, v in moved.items() if k.startswith(part)), part  # every part of the model learns
+    assert not any(v for k, v in moved.items() if k.startswith("value_net"))  # no critic with the moving average
     assert model.num_timesteps >= 200
 
 
@@ -252,6 +291,16 @@ def test_evaluate_counts_acquisitions_and_task_reward() -> None:
         assert result["obs_fraction"] == fraction
         assert result["acquisitions_mean"] == pytest.approx(fraction * result["length_mean"])
         assert result["reward_mean"] == pytest.approx(result["length_mean"])  # CartPole: +1 per step, no cost
+    # A look every third step: episodes of L steps get ceil(L / 3) looks, and the rate is their mean
+    # ratio over episodes (not the pooled looks / steps).
+    periodic = BONN("BonnPolicy", "CartPole-v1", seed=0, policy_kwargs=dict(gate="periodic", gate_rate=1 / 3))
+    result = evaluate(periodic, "CartPole-v1", n_eval_episodes=6, n_envs=2, deterministic=True, seed=4)
+    _, lengths = evaluate_policy(periodic, periodic.prepare_env("CartPole-v1", n_envs=2, seed=4), n_eval_episodes=6,
+                                 deterministic=True, return_episode_rewards=True)  # fmt: skip
+    lengths = np.array(lengths)
+    assert len(set(lengths)) > 1
+    assert result["obs_fraction"] == pytest.approx(np.mean(np.ceil(lengths / 3) / lengths))
+    assert result["obs_fraction"] != pytest.approx(np.ceil(lengths / 3).sum() / lengths.sum())
     rpg = RPG("GruPolicy", "CartPole-v1", seed=0)
     result = evaluate(rpg, gym.make("CartPole-v1"), n_eval_episodes=4)
     assert result["obs_fraction"] == 1.0
@@ -493,11 +542,17 @@ def test_a_wrapped_plain_environment_is_monitored_under_the_wrapper() -> None:
 
 
 def test_lambda_never_falls_when_training_goes_on() -> None:
-    model = make("bonn", n_episodes=2, seed=0, cost_warmup=0.8)
-    model.learn(200)
-    reached = model.logger.name_to_value["train/acquisition_cost"]
-    assert 0.0 < reached <= 0.5
+    # The training reward is r - lambda_now * sigma: the environment charged the full 0.5, the
+    # warm-up gives back (0.5 - lambda_now) per acquisition, and lambda_now never falls back.
+    model = make("bonn", n_episodes=4, seed=0, cost_warmup=1.0)
     collect(model)
-    model._current_progress_remaining = 1.0  # where the progress of a new learn call starts
-    model._training_rewards(model.rollout_buffer.get())
-    assert model.logger.name_to_value["train/acquisition_cost"] == reached
+    batch = model.rollout_buffer.get()
+    sigma = batch.actions[..., 0].numpy() * batch.mask.numpy()
+    assert (sigma > 0).any()
+    for remaining, charged in [(0.6, 0.2), (0.9, 0.2), (0.5, 0.25)]:  # 0.9: a new learn call's progress
+        model._current_progress_remaining = remaining
+        rewards = model._training_rewards(batch)
+        assert model.logger.name_to_value["train/acquisition_cost"] == pytest.approx(charged)
+        np.testing.assert_allclose(rewards, batch.rewards + (0.5 - charged) * sigma, rtol=1e-6)
+    model.learn(200)
+    assert model._cost_reached == 0.5  # a whole training ends at the full cost

@@ -1,3 +1,4 @@
+import csv
 from pathlib import Path
 
 import pytest
@@ -43,7 +44,9 @@ def test_table1_quick_runs_every_kind_of_row_and_resumes(tmp_path: Path, capsys:
     assert sorted(p.name for p in (tmp_path / "tb").iterdir()) == sorted(f"{s.run_name}_1" for s in specs)
     assert "CartPole-v0_eps0.25_bonn_lambda0.5_steps300_seed0_1" in {p.name for p in (tmp_path / "tb").iterdir()}
     # Started again, the sweep finds every run done: the learned runs, then the controls.
+    before = (tmp_path / "table1_quick.csv").read_bytes()
     main(argv)
+    assert (tmp_path / "table1_quick.csv").read_bytes() == before
     again = capsys.readouterr().out
     assert again.count("4 of 4 runs already") == 2
     assert "[1/4]" not in again
@@ -238,3 +241,29 @@ def test_write_text_replaces_a_file_whole(tmp_path: Path) -> None:
     write_text(path, "second\n")
     assert path.read_text() == "second\n"
     assert [p.name for p in path.parent.iterdir()] == ["table.md"]  # no temporary file left
+
+
+def test_pareto_means_each_point_over_seeds_and_marks_each_front(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sb3_bonn.benchmark as benchmark
+
+    # (algo, low_level, lambda, seed, reward, obs): blind at lambda 1 is dominated by blind at 0.5.
+    runs = [("rpg", "", "", 0, -10.0, 1.0), ("rpg", "", "", 1, -12.0, 1.0),
+            ("bonn", "", "0.5", 0, -20.0, 0.5), ("bonn", "", "0.5", 1, -22.0, 0.3),
+            ("bonn", "", "1.0", 0, -30.0, 0.5), ("bonn", "", "1.0", 1, -30.0, 0.5),
+            ("bonn", "position", "0.5", 0, -15.0, 0.2), ("bonn", "position", "0.5", 1, -15.0, 0.2),
+            ("bonn", "position", "1.0", 0, -25.0, 0.1), ("bonn", "position", "1.0", 1, -27.0, 0.1)]  # fmt: skip
+
+    def fake_sweep(specs, *args, **kwargs):
+        assert len(specs) == len(runs)
+        return [dict(dict.fromkeys(FIELDS, "0"), algo=a, low_level=split, seed=str(s), reward_mean=str(r), obs_fraction=str(o),
+                     **{"lambda": c}) for a, split, c, s, r, o in runs]  # fmt: skip
+
+    monkeypatch.setattr(benchmark, "run_sweep", fake_sweep)
+    png = run_pareto(env="Rooms2x2-v0", epsilon=0.25, lambdas=(0.5, 1.0), seeds=2, out=tmp_path, log=lambda _: None)
+    assert png.exists()
+    with (tmp_path / "pareto_Rooms2x2-v0_eps0.25_front.csv").open() as f:
+        front = [(r["setting"], r["lambda"], float(r["obs_fraction"]), float(r["reward_mean"]), r["on_front"])
+                 for r in csv.DictReader(f)]  # fmt: skip
+    assert front == [("blind", "0.5", 0.4, -21.0, "True"), ("blind", "1.0", 0.5, -30.0, "False"),
+                     ("x=position", "0.5", 0.2, -15.0, "True"), ("x=position", "1.0", 0.1, -26.0, "True"),
+                     ("rpg", "", 1.0, -11.0, "")]  # fmt: skip

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 import torch as th
 
-from sb3_bonn import BONN, evaluate
+from sb3_bonn import BONN, RPG, evaluate
 from sb3_bonn.cli import load_hyperparams, main, make_env_source, parse_low_level
 from sb3_bonn.common.wrappers import ActionNoiseWrapper
 
@@ -41,9 +41,9 @@ def test_rpg_through_the_console_script(tmp_path: Path) -> None:
     path = tmp_path / "rpg.zip"
     subprocess.run([str(script), "train", "--algo", "rpg", "--env", "CartPole-v1", "--timesteps", "300", "--seed", "0",
                     "--save", str(path), "--eval-episodes", "0"], check=True, capture_output=True)  # fmt: skip
-    out = subprocess.run([str(script), "eval", str(path), "--env", "CartPole-v1", "--episodes", "2", "--json"],
+    out = subprocess.run([str(script), "eval", str(path), "--env", "CartPole-v1", "--episodes", "2", "--json", "--seed", "3"],
                          check=True, capture_output=True, text=True).stdout  # fmt: skip
-    assert json.loads(out)["obs_fraction"] == 1.0
+    assert json.loads(out) == evaluate(RPG.load(path), "CartPole-v1", n_eval_episodes=2, seed=3)
 
 
 @pytest.mark.parametrize(
@@ -121,9 +121,15 @@ def test_hyperparams_variants_apply_to_their_setting_only(tmp_path: Path) -> Non
 
 
 def test_shipped_hyperparams_cover_cartpole() -> None:
-    for algo in ("bonn", "rpg"):
-        params = load_hyperparams(algo, "CartPole-v0")
-        assert params["n_timesteps"] > 0
+    # The settings benchmarks/README.md reports for the CartPole rows of Table 1.
+    bonn, rpg = load_hyperparams("bonn", "CartPole-v0"), load_hyperparams("rpg", "CartPole-v0")
+    assert (bonn["n_timesteps"], bonn["n_envs"], bonn["n_episodes"], bonn["gamma"]) == (3e6, 8, 32, 0.98)
+    assert bonn["policy_kwargs"] == {"n_x": 5, "n_y": 5, "n_gru": 5, "option_model": "gru"}
+    assert load_hyperparams("bonn", "CartPole-v0", acquisition_cost=1.0)["cost_warmup"] == 0.5
+    assert (rpg["n_timesteps"], load_hyperparams("rpg", "CartPole-v0", epsilon=0.25)["n_timesteps"]) == (5e5, 1e6)
+    for algo in ("bonn", "rpg", "recurrent_ppo"):  # every Table 1 environment has its entry
+        for env in ("CartPole-v0", "Rooms3x3-v0", "LunarLander-v3"):
+            assert load_hyperparams(algo, env)["n_timesteps"] > 0, (algo, env)
 
 
 def test_lunar_lander_blind_with_noise(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -147,8 +153,14 @@ def test_tuning_script_takes_indices_and_settings(tmp_path: Path) -> None:
                           "--every", "100", "--low-level", "0", "2", "--set", "gamma=0.9", "--save", str(tmp_path / "m.zip")],
                          check=True, capture_output=True, text=True).stdout  # fmt: skip
     assert "changed: {'gamma': 0.9}" in out
-    assert json.loads(out.split("EVAL after", 1)[1].split(": ", 1)[1])["obs_fraction"] <= 1.0
-    assert BONN.load(tmp_path / "m.zip").low_level == [0, 2]  # indices, not the strings "0", "2"
+    # A line every 100 steps (the update that ends past 300 collects whole episodes).
+    steps = [int(line.split(" steps")[0]) for line in out.splitlines() if " steps, " in line]
+    assert steps == list(range(100, 100 * len(steps) + 1, 100))
+    assert len(steps) >= 3
+    assert json.loads(out.split("EVAL after", 1)[1].split(": ", 1)[1])["length_mean"] > 0
+    saved = BONN.load(tmp_path / "m.zip")
+    assert saved.gamma == 0.9
+    assert saved.low_level == [0, 2]  # indices, not the strings "0", "2"
 
 
 def test_schedules_by_hand() -> None:

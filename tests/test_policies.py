@@ -93,3 +93,78 @@ def test_policies_reject_wrong_spaces_and_sizes() -> None:
         )
     with pytest.raises(ValueError, match="n_x, n_y and n_gru"):
         BONN("BonnPolicy", "CartPole-v1", policy_kwargs={"n_x": 0})
+
+
+def one_step(policy: BonnPolicy, x: th.Tensor, y: th.Tensor, h_prev: th.Tensor, o_last: th.Tensor):
+    """A step of the policy from the state (h_prev, o_last) at t = 3."""
+    counters = th.tensor([[0.0, 3.0]]).expand(len(x), 2)
+    with th.no_grad():
+        return policy.step({"x": x, "y": y}, (h_prev, o_last, counters))
+
+
+@pytest.mark.parametrize("option_model", ["gru", "linear"])
+def test_an_acquisition_resets_the_actor_to_the_new_option(option_model: str) -> None:
+    # Section 3.1: on acquisition h_t = o_t, o_t = gru_opt([x_t, y_t], o_last) (or tanh(W [x_t, y_t])),
+    # whatever h_{t-1}; without one h_t = gru(x_t, h_{t-1}) and the option is kept.
+    th.manual_seed(0)
+    policy = BONN("BonnPolicy", "CartPole-v1", seed=0, policy_kwargs=dict(option_model=option_model)).policy
+    x, y = th.tensor([[1.0, 0.0], [0.0, 1.0]]), th.randn(2, 4)  # blind: x is the previous action; y: 4 numbers
+    o_last = th.randn(2, 5)
+    th.nn.init.constant_(policy.acquisition_net.bias, 50.0)  # sigma = 1 on every step
+    _, _, (h_a, o_a, _) = one_step(policy, x, y, th.randn(2, 5), o_last)
+    _, _, (h_b, _, _) = one_step(policy, x, y, th.randn(2, 5), o_last)
+    with th.no_grad():
+        option_in = th.cat([policy.x_net(x), policy.y_net(y)], dim=-1)
+        net = policy.option_net
+        by_hand = net(option_in, o_last) if option_model == "gru" else th.tanh(net[0](option_in))
+    th.testing.assert_close(h_a, by_hand)
+    th.testing.assert_close(h_b, by_hand)  # h_{t-1} is forgotten
+    th.testing.assert_close(o_a, by_hand)
+    _, _, (h_c, _, _) = one_step(policy, x, y, th.randn(2, 5), o_last + 1.0)
+    assert (option_model == "gru") == (not th.allclose(h_c, by_hand))  # the GRU option model reads o_last
+    th.nn.init.constant_(policy.acquisition_net.bias, -50.0)  # sigma = 0
+    h_prev = th.randn(2, 5)
+    _, _, (h_d, o_d, _) = one_step(policy, x, y, h_prev, o_last)
+    with th.no_grad():
+        th.testing.assert_close(h_d, policy.actor_gru(policy.x_net(x), h_prev))
+    th.testing.assert_close(o_d, o_last)
+
+
+def test_the_gate_reads_the_last_state_and_x() -> None:
+    # P(sigma_t = 1) = sigmoid(w . [h_{t-1}, x_t] + b), with the weights set by hand.
+    policy = BONN("BonnPolicy", "CartPole-v1", seed=0).policy
+    w = th.linspace(-1.0, 1.0, 5 + 5)
+    with th.no_grad():
+        policy.acquisition_net.weight.copy_(w[None])
+        policy.acquisition_net.bias.fill_(0.3)
+    x, y = th.tensor([[0.0, 1.0]]), th.randn(1, 4)
+    h_prev = th.randn(1, 5)
+    with th.no_grad():
+        p = th.sigmoid(w @ th.cat([h_prev[0], policy.x_net(x)[0]]) + 0.3)
+    th.manual_seed(1)
+    n = 4000
+    big = one_step(policy, x.expand(n, 2), y.expand(n, 4), h_prev.expand(n, 5), th.zeros(n, 5))
+    assert float(big[0][:, 0].float().mean()) == pytest.approx(float(p), abs=0.025)
+    actions, log_p, _ = one_step(policy, x, y, h_prev, th.zeros(1, 5))
+    with th.no_grad():
+        h = th.where(actions[0, 0].bool(), policy._option(policy.x_net(x), policy.y_net(y), th.zeros(1, 5)),
+                     policy.actor_gru(policy.x_net(x), h_prev))  # fmt: skip
+        log_p_action = th.log_softmax(policy.action_net(h), -1)[0, actions[0, 1]]
+    log_p_sigma = th.log(p) if actions[0, 0] == 1 else th.log1p(-p)
+    assert float(log_p) == pytest.approx(float(log_p_sigma + log_p_action), abs=1e-5)  # eq. 4: both choices
+
+
+def test_predict_resets_only_the_episodes_that_start() -> None:
+    model = BONN(
+        "BonnPolicy", "CartPole-v1", acquisition_cost=0.5, seed=0, policy_kwargs=dict(gate="periodic", gate_rate=0.25)
+    )
+    env = model.prepare_env("CartPole-v1", n_envs=3, seed=0)
+    obs = env.reset()
+    _, fresh_state = model.predict(obs, state=None, episode_start=np.ones(3, dtype=bool), deterministic=True)
+    garbage = tuple(np.full_like(s, 3.0) for s in fresh_state)
+    _, mixed = model.predict(obs, state=garbage, episode_start=np.array([True, False, True]), deterministic=True)
+    for fresh_part, mixed_part in zip(fresh_state, mixed, strict=True):
+        np.testing.assert_allclose(mixed_part[[0, 2]], fresh_part[[0, 2]])
+        assert not np.allclose(mixed_part[1], fresh_part[1])
+    assert mixed[2][1, 1] == 4.0  # the periodic gate's step counter goes on in the episode that did not start
+    assert fresh_state[2][0, 1] == 1.0
