@@ -519,7 +519,7 @@ def test_load_with_another_number_of_environments_goes_on_training(tmp_path: Pat
 def test_an_environment_wrapped_otherwise_than_the_model_is_refused(tmp_path: Path) -> None:
     model = make("bonn", n_episodes=2, seed=0)
     for other in (AcquisitionWrapper(gym.make("CartPole-v1"), 5.0), AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, [0])):
-        with pytest.raises(ValueError, match=r"this model has acquisition_cost=0\.5, low_level=None"):
+        with pytest.raises(ValueError, match=r"the model's are acquisition_cost=0\.5, low_level=None"):
             model.set_env(other)
     model.save(tmp_path / "m.zip")
     with pytest.raises(ValueError, match=r"wrapped with acquisition_cost=5\.0"):

@@ -116,21 +116,14 @@ class BONN(EpisodicPolicyGradient):
         return costs[0], low_levels[0]
 
     def _adopt_wrapper_settings(self, env: GymEnv) -> None:
-        """Take the cost and split of an already wrapped environment where none were passed."""
+        """Take the cost and split of an already wrapped environment where none were passed (a
+        conflict with the ones passed is refused by :meth:`prepare_env`, as for any later environment)."""
         settings = self._wrapper_settings(env)
-        if settings is None:
-            return
-        cost, low_level = settings
-        if self.acquisition_cost is not None and float(self.acquisition_cost) != cost:
-            raise ValueError(
-                f"the environment is wrapped with acquisition_cost={cost} but acquisition_cost="
-                f"{self.acquisition_cost} was passed: pass one or the other"
-            )
-        if self.low_level is not None and self.low_level != low_level:
-            raise ValueError(
-                f"the environment is wrapped with low_level={low_level} but low_level={self.low_level} was passed"
-            )
-        self.acquisition_cost, self.low_level = cost, low_level
+        if settings is not None:
+            if self.acquisition_cost is None:
+                self.acquisition_cost = settings[0]
+            if self.low_level is None:
+                self.low_level = settings[1]
 
     def prepare_env(self, env: EnvSource, n_envs: int = 1, seed: int | None = None) -> VecEnv:
         """
@@ -148,7 +141,7 @@ class BONN(EpisodicPolicyGradient):
         if settings is not None and (settings[0] != self.acquisition_cost or settings[1] != self.low_level):
             raise ValueError(
                 f"the environment is wrapped with acquisition_cost={settings[0]}, low_level={settings[1]}; "
-                f"this model has acquisition_cost={self.acquisition_cost}, low_level={self.low_level}"
+                f"the model's are acquisition_cost={self.acquisition_cost}, low_level={self.low_level}: pass one or the other"
             )
         if isinstance(env, gym.Env) and settings is not None and not is_wrapped(env, Monitor):
             if not isinstance(env, AcquisitionWrapper):

@@ -42,6 +42,11 @@ def step_mean(values: th.Tensor, mask: th.Tensor) -> th.Tensor:
     return (values * mask).sum() / mask.sum()
 
 
+def _is_count(value: Any) -> bool:
+    """Whether ``value`` is an integer >= 1 (not a bool, not a float)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= 1
+
+
 def obs_fraction(acquisitions: np.ndarray, lengths: np.ndarray) -> float:
     """
     The paper's ``%obs`` (Section 5): acquisitions / steps of each episode, averaged over the
@@ -248,13 +253,13 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
+        if not _is_count(n_episodes):
             raise ValueError(f"n_episodes is a number of complete episodes, an integer >= 1; got {n_episodes!r}")
         if baseline not in ("moving_average", "value", "none"):
             raise ValueError(f"baseline must be 'moving_average', 'value' or 'none', got {baseline!r}")
         if not 0.0 < gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {gamma}")
-        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+        if not _is_count(n_envs):
             raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
         if max_grad_norm is not None and max_grad_norm <= 0:
             raise ValueError(f"max_grad_norm must be > 0 or None, got {max_grad_norm}")
