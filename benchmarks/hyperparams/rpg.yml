@@ -27,9 +27,11 @@ Rooms3x3-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=32, n_gru=32)"
-  # With epsilon 0.25 the constant rate is unstable (train -174 at 8 M); decaying it: -33.8.
+  # With epsilon 0.25 the constant rate is unstable (train -174 at 8 M); decaying it over 10 M
+  # steps: -33.8 and still learning, so the noisy row decays it over 30 M.
   variants:
     - when: {epsilon: 0.25}
+      n_timesteps: !!float 3e7
       learning_rate: lin_0.003
 
 # The settings of Rooms3x3-v0 on a 4 M step budget.
