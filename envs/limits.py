@@ -2,20 +2,44 @@
 
 Two agents bound what can be learned in the k x k rooms (Section 5.2): one that knows the map
 and the goal (the paper's R-PG sees only the current room, so this is an upper bound for every
-agent here), and one that sees only its current room at epsilon = 0, the best an R-PG or a BONN
-agent can do. In the oracle maze (Section 5.5), the agent that asks for an instruction only
+agent here), and one that sees only its current room, the best an R-PG or a BONN agent can do,
+with or without action noise. In the oracle maze (Section 5.5), the agent that asks for an instruction only
 where it cannot do without one bounds how few requests can be made, and where.
 """
 
 from __future__ import annotations
 
-import heapq
 from functools import cache
 
 import numpy as np
 
 from sb3_bonn_envs.maze import OracleMazeEnv, cell_kind, next_action
-from sb3_bonn_envs.rooms import DOOR, GOAL_REWARD, HORIZON, ROOM, STEP_REWARD, RoomsEnv
+from sb3_bonn_envs.rooms import GOAL_REWARD, HORIZON, ROOM, STEP_REWARD, RoomsEnv
+
+
+def _cells_after_moves(env: RoomsEnv) -> np.ndarray:
+    """
+    The cell each action leads to from each cell, cells numbered row by row over the whole map.
+
+    :param env: the rooms.
+    :return: ``(cells, 4)`` indices.
+    """
+    n = env.size
+    return np.array([[r * n + c for r, c in (env.move((i, j), a) for a in range(4))] for i in range(n) for j in range(n)])
+
+
+def _best_noisy_action(landing: np.ndarray, nxt: np.ndarray, epsilon: float) -> np.ndarray:
+    """
+    One step of value iteration under the action noise: the best action's expected worth, when
+    with probability ``epsilon`` a uniformly random action is carried out instead.
+
+    :param landing: ``(..., cells)``: what landing on each cell is worth, its reward included.
+    :param nxt: ``(cells, 4)``: :func:`_cells_after_moves`.
+    :param epsilon: the action noise.
+    :return: ``(..., cells)``: the value of each cell one step further from the time limit.
+    """
+    intended = landing[..., nxt]  # (..., cells, 4)
+    return ((1 - epsilon) * intended + epsilon * intended.mean(axis=-1, keepdims=True)).max(axis=-1)
 
 
 def full_knowledge_return(k: int, epsilon: float = 0.0, horizon: int = HORIZON) -> float:
@@ -31,90 +55,61 @@ def full_knowledge_return(k: int, epsilon: float = 0.0, horizon: int = HORIZON) 
     :return: the expected undiscounted return from the start.
     """
     env = RoomsEnv(k=k, epsilon=epsilon)
-    n = env.size
-    cells = [(r, c) for r in range(n) for c in range(n)]
-    nxt = np.array([[r * n + c for r, c in (env.move(cell, a) for a in range(4))] for cell in cells])  # (S, 4)
-    goals = np.arange(1, n * n)  # every cell but the start
-    n_goals, n_states = len(goals), n * n
-    is_goal = np.zeros((n_goals, n_states), dtype=bool)
-    is_goal[np.arange(n_goals), goals] = True
-    reward = np.where(is_goal, GOAL_REWARD, STEP_REWARD)
-    value = np.zeros((n_goals, n_states))
+    nxt = _cells_after_moves(env)
+    is_goal = np.eye(len(nxt), dtype=bool)  # (goal, cell)
+    value = np.zeros(is_goal.shape)
     for _ in range(horizon):
         # Reaching the goal ends the episode: no value after it.
-        landing = reward + np.where(is_goal, 0.0, value)  # (G, S): what landing on each state is worth
-        intended = landing[:, nxt]  # (G, S, 4)
-        q = (1 - epsilon) * intended + epsilon * intended.mean(axis=2, keepdims=True)
-        value = q.max(axis=2)
-    return float(value[:, 0].mean())
+        value = _best_noisy_action(np.where(is_goal, GOAL_REWARD, STEP_REWARD + value), nxt, epsilon)
+    return float(value[1:, 0].mean())  # every goal but the start cell
 
 
-def room_tour_return(k: int) -> float:
+@cache  # the report asks for it once per row
+def room_tour_return(k: int, epsilon: float = 0.0, horizon: int = HORIZON) -> float:
     """
-    The best expected return, at ``epsilon = 0``, of an agent that sees only its current room
-    (and remembers its own moves). On entering a room it sees whether the goal is there, so
-    the best policy is a fixed tour of the rooms that walks to the goal once it is in sight; the
-    tours, including those that pass again through rooms already seen, are searched
-    exhaustively by dynamic programming over the set of rooms seen.
+    The best expected return of an agent that sees only its current room and remembers what it
+    saw, averaged over the goals: the best an R-PG or a BONN agent can do.
+
+    Such an agent always knows its cell on the map (it sees its place in the room, and a pass
+    through a door, even one the noise made, shows as a jump to the facing edge), and all it
+    knows of the goal is which rooms it has seen without it, the goal being uniform over the
+    cells of the others. The value is found exactly by finite-horizon value iteration over
+    (cell, rooms seen); on entering an unseen room the goal is there with probability one over
+    the number of unseen rooms, and from then on the agent knows the goal (the values of
+    :func:`full_knowledge_return`). At ``epsilon = 0`` this is the best fixed tour of the rooms
+    that walks to the goal once it is in sight.
 
     :param k: rooms per side.
+    :param epsilon: probability that an action is replaced by a uniformly random one.
+    :param horizon: the time limit.
     :return: the expected undiscounted return from the start, averaged over the goals.
     """
-    door_cell = {"up": (0, DOOR), "down": (ROOM - 1, DOOR), "left": (DOOR, 0), "right": (DOOR, ROOM - 1)}
-    step = {"up": (-1, 0), "down": (1, 0), "left": (0, -1), "right": (0, 1)}
-    facing = {"up": "down", "down": "up", "left": "right", "right": "left"}
-    rooms = [(i, j) for i in range(k) for j in range(k)]
-    index = {room: b for b, room in enumerate(rooms)}
-    local_cells = [(r, c) for r in range(ROOM) for c in range(ROOM)]
-    n_goals = k * k * ROOM * ROOM - 1
-
-    def manhattan(a: tuple[int, int], b: tuple[int, int]) -> int:
-        return abs(a[0] - b[0]) + abs(a[1] - b[1])
-
-    def exits(room: tuple[int, int]) -> list[tuple[str, tuple[int, int]]]:
-        out = []
-        for name, (di, dj) in step.items():
-            other = (room[0] + di, room[1] + dj)
-            if other in index:
-                out.append((name, other))
-        return out
-
-    def found_cost(entry: tuple[int, int]) -> int:
-        """Steps from entering a room at ``entry`` to each of its 25 goal cells, summed."""
-        return sum(manhattan(entry, g) for g in local_cells)
-
-    @cache
-    def cost_to_go(seen: int, room: tuple[int, int], cell: tuple[int, int]) -> float:
-        """Steps still to come, summed over the goals in the rooms not seen yet."""
-        unseen = [r for r in rooms if not seen >> index[r] & 1]
-        if not unseen:
-            return 0.0
-        weight = ROOM * ROOM * len(unseen)  # every step is paid by every goal not found yet
-        # Shortest walks through the rooms already seen, to each door that opens on a new room.
-        best = float("inf")
-        dist = {(room, cell): 0}
-        queue = [(0, room, cell)]
-        while queue:
-            d, here, at = heapq.heappop(queue)
-            if d > dist.get((here, at), float("inf")):
-                continue
-            for name, other in exits(here):
-                walk = d + manhattan(at, door_cell[name]) + 1
-                entry = door_cell[facing[name]]
-                if seen >> index[other] & 1:
-                    if walk < dist.get((other, entry), float("inf")):
-                        dist[(other, entry)] = walk
-                        heapq.heappush(queue, (walk, other, entry))
-                else:
-                    total = weight * walk + found_cost(entry) + cost_to_go(seen | 1 << index[other], other, entry)
-                    best = min(best, total)
-        return best
-
-    start = (0, 0)
-    first_room = sum(manhattan(start, g) for g in local_cells)  # the goal is never on the start cell
-    mean_steps = (first_room + cost_to_go(1 << index[(0, 0)], (0, 0), start)) / n_goals
-    # Reaching the goal in n steps returns -(n - 1) + 20.
-    return float(GOAL_REWARD + STEP_REWARD * (mean_steps - 1))
+    env = RoomsEnv(k=k, epsilon=epsilon)
+    nxt = _cells_after_moves(env)
+    n_cells, n_rooms = len(nxt), k * k
+    room = np.array([(r // ROOM) * k + c // ROOM for r in range(env.size) for c in range(env.size)])
+    sets = np.arange(1 << n_rooms)  # the rooms seen, as bits
+    seen = (sets[:, None] >> room[None, :]) & 1 == 1  # (sets, cells): the cell's room is seen
+    entered = sets[:, None] | (1 << room)[None, :]  # the rooms seen after landing on the cell
+    unseen = n_rooms - np.array([bin(z).count("1") for z in sets])
+    goal_here = 1.0 / np.maximum(unseen, 1)[:, None]  # P(goal in the room just entered)
+    same_room = room[:, None] == room[None, :]  # (goal, cell)
+    is_goal = np.eye(n_cells, dtype=bool)
+    known = np.zeros((n_cells, n_cells))  # (goal, cell): the goal in sight
+    search = np.zeros((len(sets), n_cells))  # (rooms seen, cell): the goal not found yet
+    cells = np.arange(n_cells)
+    for _ in range(horizon):
+        landing_known = np.where(is_goal, GOAL_REWARD, STEP_REWARD + known)
+        # Entering a room shows its goal, uniform over its cells, if it is there.
+        found = (landing_known * same_room).sum(axis=0) / (ROOM * ROOM)
+        new_room = goal_here * found + (1 - goal_here) * (STEP_REWARD + search[entered, cells])
+        landing_search = np.where(seen, STEP_REWARD + search, new_room)
+        known = _best_noisy_action(landing_known, nxt, epsilon)
+        search = _best_noisy_action(landing_search, nxt, epsilon)
+    # The start room is seen from the start: the goal is on one of its other cells, or further.
+    first_room = [g for g in range(1, n_cells) if room[g] == room[0]]
+    further = n_cells - ROOM * ROOM
+    return float((known[first_room, 0].sum() + further * search[1 << room[0], 0]) / (n_cells - 1))
 
 
 def maze_request_limit(size: int = 5, episodes: int = 2000, seed: int = 0) -> dict[str, float]:

@@ -22,7 +22,7 @@ from sb3_bonn.common.output import pyplot, write_text
 
 FIELDS = [
     "key", "env", "epsilon", "algo", "lambda", "low_level", "seed", "reward_mean", "reward_std", "obs_fraction",
-    "det_reward_mean", "det_obs_fraction", "timesteps", "wall_s",
+    "det_reward_mean", "det_obs_fraction", "timesteps", "wall_s", "machine",
 ]  # fmt: skip
 EVAL_EPISODES = 100  # the authors' protocol
 
@@ -146,6 +146,7 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
         "det_obs_fraction": deterministic["obs_fraction"],
         "timesteps": model.num_timesteps,
         "wall_s": round(wall, 1),
+        "machine": machine_description(),  # wall times compare only on one machine
     }
 
 
@@ -413,8 +414,9 @@ def table1_verdict(
     or ``"-"`` for a row without one (the RecurrentPPO peer, or a row the paper does not have).
 
     - BONN: reward >= the paper's at obs_fraction <= the paper's.
-    - R-PG: within 2% of the paper's reward or better; on the rooms at epsilon 0, within 1.0 of
-      the current-room-only limit (the paper's figure was a mean over few episodes).
+    - R-PG: within 2% of the paper's reward or better; on the rooms, within 1.0 of the
+      current-room-only limit at the row's epsilon (the paper's figures were means over few
+      episodes).
     - A control (``bonn-coin``, ``bonn-periodic``): BONN's mean reward on the same row above it.
 
     :param env: the environment id.
@@ -434,8 +436,8 @@ def table1_verdict(
         return "-"
     if algo == "bonn":
         return "yes" if reward >= paper[0] and obs <= paper[1] else "no"
-    if env.startswith("Rooms") and epsilon == 0.0:
-        return "yes" if reward >= room_tour_return(rooms_per_side(env)) - 1.0 else "no"
+    if env.startswith("Rooms"):
+        return "yes" if reward >= room_tour_return(rooms_per_side(env), epsilon) - 1.0 else "no"
     return "yes" if reward >= paper[0] - 0.02 * abs(paper[0]) else "no"
 
 
@@ -457,7 +459,7 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
         f"{EVAL_EPISODES} stochastic evaluation episodes per run (the authors' protocol), the deterministic "
         "policy beside; mean ± std over seeds. Reward is the task reward, without the acquisition cost; "
         "obs is acquisitions / steps. Met: BONN >= the paper's reward at <= its obs; R-PG within 2% of "
-        "the paper's (the rooms at ε 0: within 1.0 of the current-room limit); a control: BONN above it. "
+        "the paper's (the rooms: within 1.0 of the current-room limit); a control: BONN above it. "
         "The coin's deterministic columns are left out: below a rate of 0.5 its most likely choice is never to look.",
         "",
         "| env | ε | algo | λ | seeds | reward | obs | det. reward | det. obs | paper | met | steps | wall s/run |",
@@ -491,11 +493,16 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
         lines += ["", "Exact limits of the rooms (`sb3_bonn_envs.limits`):", ""]
         for env, eps in rooms:
             k = rooms_per_side(env)
-            tour = f"; seeing only the current room: {room_tour_return(k):.2f}" if eps == 0 else ""
-            lines.append(f"- {env}, ε = {eps}: knowing the map and the goal: {full_knowledge_return(k, eps):.2f}{tour}")
+            lines.append(
+                f"- {env}, ε = {eps}: knowing the map and the goal: {full_knowledge_return(k, eps):.2f}; "
+                f"seeing only the current room: {room_tour_return(k, eps):.2f}"
+            )
+    # Wall times compare only on one machine: each run names its own.
+    machines = sorted(group(results, "machine").items(), key=lambda item: -len(item[1]))
+    where = [f"{len(rs)} on {m} ({sum(float(r['wall_s']) for r in rs):.0f} s)" for (m,), rs in machines]
     run_seconds = sum(float(r["wall_s"]) for r in results)
     lines += ["", f"The {len(results)} runs took {run_seconds:.0f} s of training in all (one core each), "
-                  f"on {machine_description()}."]  # fmt: skip
+                  + (f"on {machines[0][0][0]}." if len(machines) == 1 else f"{', '.join(where)}.")]  # fmt: skip
     if wall_s is not None:
         trained = f"trained {ran} of them" if ran is not None else "ran"
         lines.append(f"The sweep that wrote this report {trained} in {wall_s:.0f} s of wall time.")

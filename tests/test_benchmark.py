@@ -95,11 +95,12 @@ def test_table1_verdicts_follow_the_targets() -> None:
     # R-PG: within 2% (LunarLander 227.3: 222.754 and above; negative rewards by their size).
     assert table1_verdict("LunarLander-v3", 0.0, "rpg", None, 222.8, 1.0) == "yes"
     assert table1_verdict("LunarLander-v3", 0.0, "rpg", None, 222.7, 1.0) == "no"
-    assert table1_verdict("Rooms3x3-v0", 0.25, "rpg", None, -15.19, 1.0) == "yes"  # -14.9 - 0.298
-    assert table1_verdict("Rooms3x3-v0", 0.25, "rpg", None, -15.21, 1.0) == "no"
-    # The rooms at epsilon 0: within 1.0 of the current-room limit (-4.18), not of the paper's -3.3.
+    # The rooms: within 1.0 of the current-room limit at the row's noise (-4.18 at epsilon 0,
+    # -13.36 at 0.25), not of the paper's -3.3 and -14.9 (2% of which would let -15.2 pass).
     assert table1_verdict("Rooms3x3-v0", 0.0, "rpg", None, -5.1, 1.0) == "yes"
     assert table1_verdict("Rooms3x3-v0", 0.0, "rpg", None, -5.3, 1.0) == "no"
+    assert table1_verdict("Rooms3x3-v0", 0.25, "rpg", None, -14.3, 1.0) == "yes"
+    assert table1_verdict("Rooms3x3-v0", 0.25, "rpg", None, -14.4, 1.0) == "no"
     # Controls: below the learned gate's reward on the row; the peer has no target.
     assert table1_verdict("CartPole-v0", 0.0, "bonn-coin", 0.5, 150.0, 0.07, bonn_reward=198.0) == "yes"
     assert table1_verdict("CartPole-v0", 0.0, "bonn-periodic", 0.5, 200.0, 0.07, bonn_reward=198.0) == "no"
@@ -110,7 +111,7 @@ def test_table1_report_means_over_seeds_and_marks_the_controls() -> None:
     def row(algo: str, cost: str, seed: int, reward: float, obs: float) -> dict[str, str]:
         values = {"env": "CartPole-v0", "epsilon": "0.0", "algo": algo, "lambda": cost, "seed": str(seed),
                   "reward_mean": str(reward), "reward_std": "0", "obs_fraction": str(obs), "det_reward_mean": str(reward),
-                  "det_obs_fraction": str(obs), "timesteps": "1000", "wall_s": "10"}  # fmt: skip
+                  "det_obs_fraction": str(obs), "timesteps": "1000", "wall_s": "10", "machine": "cpu A"}  # fmt: skip
         return {"key": f"{algo}{cost}{seed}", "low_level": "", **values}
 
     rows = [row("bonn", "0.5", 0, 200.0, 0.05), row("bonn", "0.5", 1, 199.0, 0.07),
@@ -124,8 +125,11 @@ def test_table1_report_means_over_seeds_and_marks_the_controls() -> None:
     assert "| 0.06 ± 0 | 199.6 ± 0 | 0.06 ± 0 |" in lines["bonn-periodic"]
     assert "| - | no |" in lines["bonn-periodic"]
     report = table1_report(rows, wall_s=12.0, ran=2)
-    assert "The 4 runs took 40 s of training" in report
+    assert "The 4 runs took 40 s of training in all (one core each), on cpu A." in report
     assert "trained 2 of them in 12 s" in report
+    # Runs from two machines: each one's share of the time, since wall times compare only on one.
+    rows[0]["machine"] = "cpu B"
+    assert "took 40 s of training in all (one core each), 3 on cpu A (30 s), 1 on cpu B (10 s)." in table1_report(rows)
 
 
 def fail_on_seed_1(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:

@@ -216,7 +216,14 @@ def test_limits() -> None:
     assert full_knowledge_return(2, epsilon=0.25) < full_knowledge_return(2)
     for k in (2, 3):
         assert room_tour_return(k) < full_knowledge_return(k)
-    assert room_tour_return(3) == pytest.approx(-4.18, abs=0.01)
+        assert room_tour_return(k, epsilon=0.25) < min(room_tour_return(k), full_knowledge_return(k, epsilon=0.25))
+    # One room: seeing it is knowing the map, with noise too.
+    assert room_tour_return(1, epsilon=0.25) == pytest.approx(full_knowledge_return(1, epsilon=0.25))
+    # At epsilon 0 the value iteration finds what an exhaustive search over the tours of the rooms
+    # found (8.4747 = 21 - 1240/99 on 2 x 2 rooms; -4.1786 = 21 - 5640/224 on 3 x 3).
+    assert room_tour_return(2) == pytest.approx(21 - 1240 / 99, abs=1e-9)
+    assert room_tour_return(3) == pytest.approx(21 - 5640 / 224, abs=1e-9)
+    assert room_tour_return(3, epsilon=0.25) == pytest.approx(-13.36, abs=0.01)
 
 
 def test_maze_request_limit() -> None:
