@@ -362,14 +362,24 @@ def table1_rows(selection: Sequence[str] | None = None) -> list[tuple[str, float
     return chosen
 
 
-def table1_specs(rows: Sequence[tuple[str, float]], seeds: int, timesteps: int | None = None) -> list[RunSpec]:
+TABLE1_ALGOS = ("rpg", "recurrent_ppo", "bonn")  # the learned runs of a row; BONN brings its controls
+
+
+def table1_specs(
+    rows: Sequence[tuple[str, float]], seeds: int, timesteps: int | None = None, algos: Sequence[str] = TABLE1_ALGOS
+) -> list[RunSpec]:
     """
     The learned runs of Table 1 (R-PG, BONN, and RecurrentPPO beside them) for ``rows``.
 
     :param rows: ``(env, epsilon)`` rows (:func:`table1_rows`).
     :param seeds: seeds ``0 .. seeds - 1`` of every run.
     :param timesteps: override every run's budget (``None``: the files').
+    :param algos: which of :data:`TABLE1_ALGOS` to run.
+    :raises ValueError: for an algorithm that is not one of them.
     """
+    unknown = sorted(set(algos) - set(TABLE1_ALGOS))
+    if unknown:
+        raise ValueError(f"{unknown} not among the algorithms of Table 1: choose from {list(TABLE1_ALGOS)}")
     specs = []
     for env, eps in rows:
         for seed in range(seeds):
@@ -377,7 +387,7 @@ def table1_specs(rows: Sequence[tuple[str, float]], seeds: int, timesteps: int |
                 if (e, p) == (env, eps):
                     specs.append(RunSpec(env, algo, seed, acquisition_cost=cost, epsilon=eps, timesteps=timesteps))
             specs.append(RunSpec(env, "recurrent_ppo", seed, epsilon=eps, timesteps=timesteps))
-    return specs
+    return [s for s in specs if s.algo in algos]
 
 
 def control_specs(bonn_rows: Iterable[dict[str, str]]) -> list[RunSpec]:
@@ -522,6 +532,7 @@ def run_table1(
     out: str | Path = RESULTS_DIR,
     tensorboard_log: str | None = None,
     log: Callable[[str], None] = print,
+    algos: Sequence[str] = TABLE1_ALGOS,
 ) -> Path:
     """
     ``sb3-bonn benchmark table1``: train and evaluate the rows of Table 1 with their peers, then
@@ -529,6 +540,8 @@ def run_table1(
 
     :param seeds: seeds per run.
     :param rows: ``ENV`` or ``ENV:EPSILON`` names (default: every row).
+    :param algos: which of :data:`TABLE1_ALGOS` to run (``"bonn"`` with its controls); the report
+        holds every finished run of the results file all the same.
     :param workers: parallel processes (default: the number of cores).
     :param quick: one seed on a short budget, to check the machinery (written apart).
     :param timesteps: override every run's budget.
@@ -540,6 +553,7 @@ def run_table1(
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
     selected = table1_rows(rows)
+    table1_specs(selected, 1, algos=algos)  # a bad algorithm name fails here, before any run
     if quick:
         seeds, timesteps = 1, timesteps or QUICK_TIMESTEPS
     out = Path(out)
@@ -558,7 +572,7 @@ def run_table1(
         keys = {with_settings(s).key for s in specs}
         return [r for r in read_results(results) if r["key"] in keys]
 
-    learned = sweep(table1_specs(selected, seeds, timesteps))
+    learned = sweep(table1_specs(selected, seeds, timesteps, algos))
     sweep(control_specs(r for r in learned if r["algo"] == "bonn"))
     report = out / f"{name}.md"
     ran = len(read_results(results)) - before

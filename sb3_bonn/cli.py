@@ -22,6 +22,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback
 
+from sb3_bonn.benchmark import TABLE1_ALGOS
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EpisodicPolicyGradient, vectorize
 from sb3_bonn.common.evaluation import evaluate
@@ -424,6 +425,8 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--seeds", type=count(1), default=5)
     t1.add_argument("--rows", nargs="+", metavar="ENV[:EPSILON]", help="rows to run (default: all)")
     t1.add_argument("--quick", action="store_true", help="one seed on a short budget, to check the machinery")
+    t1.add_argument("--algos", nargs="+", choices=TABLE1_ALGOS, default=list(TABLE1_ALGOS),
+                    help="learned runs of each row (default: all; bonn brings its controls)")  # fmt: skip
     pa = bench.choices["pareto"]
     pa.add_argument("--env", default="Rooms2x2-v0")
     pa.add_argument("--epsilon", type=float, default=0.25)
@@ -459,7 +462,7 @@ def _benchmark(args: argparse.Namespace) -> None:
     common = dict(workers=args.workers, timesteps=args.timesteps, out=args.out or RESULTS_DIR,
                   tensorboard_log=args.tensorboard_log)  # fmt: skip
     if args.which == "table1":
-        report = run_table1(seeds=args.seeds, rows=args.rows, quick=args.quick, **common)
+        report = run_table1(seeds=args.seeds, rows=args.rows, quick=args.quick, algos=args.algos, **common)
         print(report.read_text())
     else:
         make_env_source(args.env, args.epsilon)  # a bad id or epsilon fails here, before any run

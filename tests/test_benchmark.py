@@ -80,6 +80,10 @@ def test_table1_rows_and_specs() -> None:
         {("rpg", None), ("bonn", 0.5), ("bonn", 5.0), ("recurrent_ppo", None)}, key=str
     )
     assert len(specs) == 8
+    only = table1_specs([("LunarLander-v3", 0.0)], seeds=2, algos=["rpg", "bonn"])
+    assert sorted(s.algo for s in only) == ["bonn"] * 4 + ["rpg"] * 2
+    with pytest.raises(ValueError, match=r"\['ppo'\] not among the algorithms of Table 1"):
+        table1_specs([("LunarLander-v3", 0.0)], seeds=2, algos=["rpg", "ppo"])
 
 
 def test_pareto_front() -> None:
@@ -235,6 +239,13 @@ def test_table1_with_a_failed_run_writes_what_finished_then_raises(tmp_path: Pat
     report = (tmp_path / "table1.md").read_text()
     assert "| CartPole-v0 | 0.0 | bonn | 0.5 |" in report
     assert "| CartPole-v0 | 0.25 | bonn | 0.5 |" in report
+    # Only some algorithms: the others, and without BONN its controls, are not run.
+    before = len(read_results(tmp_path / "table1.csv"))
+    benchmark.run_table1(seeds=2, rows=["CartPole-v0:0"], out=tmp_path, log=lambda _: None, algos=["recurrent_ppo"])
+    added = read_results(tmp_path / "table1.csv")[before:]
+    assert [(r["algo"], r["seed"]) for r in added] == [("recurrent_ppo", "0"), ("recurrent_ppo", "1")]  # (no skip here)
+    with pytest.raises(ValueError, match="not among the algorithms"):
+        benchmark.run_table1(seeds=1, rows=["CartPole-v0:0"], out=tmp_path, algos=["a2c"])
 
 
 def test_write_text_replaces_a_file_whole(tmp_path: Path) -> None:
