@@ -3,8 +3,8 @@
 Two agents bound what can be learned in the k x k rooms (Section 5.2): one that knows the map
 and the goal (the paper's R-PG sees only the current room, so this is an upper bound for every
 agent here), and one that sees only its current room, the best an R-PG or a BONN agent can do,
-with or without action noise. In the oracle maze (Section 5.5), the agent that asks for an instruction only
-where it cannot do without one bounds how few requests can be made, and where.
+with or without action noise. In the oracle maze (Section 5.5), the agent that asks for an
+instruction only where it cannot do without one bounds how few requests can be made, and where.
 """
 
 from __future__ import annotations
