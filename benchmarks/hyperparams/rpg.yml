@@ -28,11 +28,13 @@ Rooms3x3-v0:
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=32, n_gru=32)"
   # With epsilon 0.25 the constant rate is unstable (train -174 at 8 M); decaying it over 10 M
-  # steps: -33.8 and still learning, so the noisy row decays it over 30 M.
+  # steps: -33.8 and still learning; over 30 M one seed of two fell to -258 at 10 M steps and
+  # had not recovered by 28 M. An entropy bonus kept that seed learning (train -19 at 10 M).
   variants:
     - when: {epsilon: 0.25}
-      n_timesteps: !!float 3e7
+      n_timesteps: !!float 2e7
       learning_rate: lin_0.003
+      ent_coef: 0.01
 
 # The settings of Rooms3x3-v0 on a 4 M step budget.
 Rooms2x2-v0:
