@@ -28,8 +28,9 @@ Rooms3x3-v0:
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=32, n_gru=32)"
   # With epsilon 0.25 the constant rate is unstable (train -174 at 8 M); decaying it over 10 M
-  # steps: -33.8 and still learning; over 30 M one seed of two fell to -258 at 10 M steps and
-  # had not recovered by 28 M. An entropy bonus kept that seed learning (train -19 at 10 M).
+  # steps: -33.8 and still learning; over 30 M, -15.7 and -104.4 (seeds 0-1). With this 0.01
+  # entropy bonus over 20 M: -89.3, -156.2, -16.6 (seeds 0-2): one seed in three learns the
+  # task; the bonus is a small share of a gradient whose advantages are tens (benchmarks/README.md).
   variants:
     - when: {epsilon: 0.25}
       n_timesteps: !!float 2e7
