@@ -9,6 +9,7 @@ from sb3_bonn.benchmark import (
     check_specs,
     control_specs,
     execute,
+    machine_description,
     pareto_front,
     read_results,
     run_pareto,
@@ -57,6 +58,7 @@ def test_a_half_written_line_is_not_a_result(tmp_path: Path) -> None:
     spec = RunSpec("CartPole-v1", "rpg", 0, timesteps=200)
     rows = run_sweep([spec], path, workers=1, log=lambda _: None)
     assert len(rows) == 1
+    assert rows[0]["machine"] == machine_description()  # the run's own machine, for its wall time
     with path.open("a") as f:
         f.write('"{""algo"": ""rpg"", ""env"": ""CartPole-v1"", ""seed"": 1')  # a stop in the middle of a line
     assert len(read_results(path)) == 1
