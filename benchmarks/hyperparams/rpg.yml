@@ -28,14 +28,16 @@ Rooms3x3-v0:
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=32, n_gru=32)"
   # With epsilon 0.25 the constant rate is unstable (train -174 at 8 M); decaying it over 10 M
-  # steps: -33.8 and still learning; over 30 M, -15.7 and -104.4 (seeds 0-1). With this 0.01
-  # entropy bonus over 20 M: -89.3, -156.2, -16.6 (seeds 0-2): one seed in three learns the
-  # task; the bonus is a small share of a gradient whose advantages are tens (benchmarks/README.md).
+  # steps: -33.8 and still learning; over 30 M, -15.7 and -104.4 (seeds 0-1); with a 0.01
+  # entropy bonus over 20 M, -89.3, -156.2, -16.6 (seeds 0-2). Standardised advantages (which
+  # give the bonus its weight) make the seeds that wandered learn: seed 1 -11.4, seed 0 below
+  # (tuning runs, benchmarks/README.md).
   variants:
     - when: {epsilon: 0.25}
       n_timesteps: !!float 2e7
       learning_rate: lin_0.003
       ent_coef: 0.01
+      normalize_advantage: true
 
 # The settings of Rooms3x3-v0 on a 4 M step budget.
 Rooms2x2-v0:
