@@ -30,7 +30,7 @@ Rooms3x3-v0:
   # With epsilon 0.25 the constant rate is unstable (train -174 at 8 M); decaying it over 10 M
   # steps: -33.8 and still learning; over 30 M, -15.7 and -104.4 (seeds 0-1); with a 0.01
   # entropy bonus over 20 M, -89.3, -156.2, -16.6 (seeds 0-2). Standardised advantages (which
-  # give the bonus its weight) make the seeds that wandered learn: seed 1 -11.4, seed 0 below
+  # give the bonus its weight) make the seeds that wandered learn: seed 1 -11.4, seed 0 -15.6
   # (tuning runs, benchmarks/README.md).
   variants:
     - when: {epsilon: 0.25}
