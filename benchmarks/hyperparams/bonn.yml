@@ -68,6 +68,14 @@ Rooms2x2-v0:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
+  # With epsilon 0.25 (the Pareto front), x = position, seed 0: standardised advantages and a
+  # longer run give 0.44 at 32% obs at lambda 1 (6 M steps) and 1.44 at 15% at lambda 2 (8 M),
+  # where the file's settings gave -59.2 at 22% at lambda 1 (benchmarks/README.md).
+  variants:
+    - when: {epsilon: 0.25}
+      n_timesteps: !!float 8e6
+      cost_warmup: 0.6
+      normalize_advantage: true
 
 # The oracle maze (Section 5.5): x = the surroundings, y = the planner's instruction, which
 # enters the option model as it is (n_y=None); N_x = 10 and N_gru = 5 as in the paper. A short
