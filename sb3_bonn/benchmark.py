@@ -416,6 +416,22 @@ def _mean_std(values: Sequence[float]) -> str:
     return f"{mean:.4g} ± {std:.2g}"
 
 
+def current_room_limit(env: str, epsilon: float) -> float | None:
+    """
+    The best expected return of an agent that sees only its current room, on a rooms
+    environment (:func:`sb3_bonn_envs.room_tour_return`): the ceiling of R-PG and BONN there.
+
+    :param env: the environment id.
+    :param epsilon: the action noise.
+    :return: the limit, or ``None`` for an environment that is not made of rooms.
+    """
+    from sb3_bonn_envs import room_tour_return, rooms_per_side
+
+    if not env.startswith("Rooms"):
+        return None
+    return room_tour_return(rooms_per_side(env), epsilon)
+
+
 def table1_verdict(
     env: str, epsilon: float, algo: str, cost: float | None, reward: float, obs: float, bonn_reward: float | None = None
 ) -> str:
@@ -437,8 +453,6 @@ def table1_verdict(
     :param obs: the row's mean obs_fraction over seeds.
     :param bonn_reward: the learned BONN's mean reward on the same row and lambda (controls).
     """
-    from sb3_bonn_envs import room_tour_return, rooms_per_side
-
     if algo in (f"bonn-{c}" for c in CONTROLS):
         return "-" if bonn_reward is None else ("yes" if bonn_reward > reward else "no")
     paper = PAPER_TABLE1.get((env, epsilon, algo, cost))
@@ -446,8 +460,9 @@ def table1_verdict(
         return "-"
     if algo == "bonn":
         return "yes" if reward >= paper[0] and obs <= paper[1] else "no"
-    if env.startswith("Rooms"):
-        return "yes" if reward >= room_tour_return(rooms_per_side(env), epsilon) - 1.0 else "no"
+    limit = current_room_limit(env, epsilon)
+    if limit is not None:
+        return "yes" if reward >= limit - 1.0 else "no"
     return "yes" if reward >= paper[0] - 0.02 * abs(paper[0]) else "no"
 
 
@@ -461,7 +476,7 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
     :param wall_s: the wall time of the sweep that wrote the report.
     :param ran: how many runs that sweep trained (the rest were in the file already).
     """
-    from sb3_bonn_envs import full_knowledge_return, room_tour_return, rooms_per_side
+    from sb3_bonn_envs import full_knowledge_return, rooms_per_side
 
     lines = [
         "# Table 1, reproduced",
@@ -502,10 +517,9 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
     if rooms:
         lines += ["", "Exact limits of the rooms (`sb3_bonn_envs.limits`):", ""]
         for env, eps in rooms:
-            k = rooms_per_side(env)
             lines.append(
-                f"- {env}, ε = {eps}: knowing the map and the goal: {full_knowledge_return(k, eps):.2f}; "
-                f"seeing only the current room: {room_tour_return(k, eps):.2f}"
+                f"- {env}, ε = {eps}: knowing the map and the goal: {full_knowledge_return(rooms_per_side(env), eps):.2f}; "
+                f"seeing only the current room: {current_room_limit(env, eps):.2f}"
             )
     # Wall times compare only on one machine: each run names its own.
     machines = sorted(group(results, "machine").items(), key=lambda item: -len(item[1]))
@@ -659,6 +673,9 @@ def run_pareto(
             writer.writerow([setting, cost, o, r, (o, r) in front])
     if rpg:
         writer.writerow(["rpg", "", 1.0, sum(rpg) / len(rpg), ""])
+    limit = current_room_limit(env, epsilon)
+    if limit is not None:  # what an agent with y at every step can reach: the ceiling of both fronts
+        writer.writerow(["current-room limit", "", 1.0, limit, ""])
     write_text(out / f"{stem}_front.csv", front_csv.getvalue())
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
@@ -668,6 +685,8 @@ def run_pareto(
         ax.plot([o for o, _ in front], [r for _, r in front], marker="o", label=f"BONN, {setting}")
     if rpg:
         ax.axhline(sum(rpg) / len(rpg), color="grey", linestyle="--", label="R-PG (obs = 1)")
+    if limit is not None:
+        ax.axhline(limit, color="black", linestyle=":", label="current-room limit")
     ax.set_xlabel("obs fraction (acquisitions / steps)")
     ax.set_ylabel("reward")
     ax.set_title(f"{env}, ε = {epsilon}: reward against cost")

@@ -8,6 +8,7 @@ from sb3_bonn.benchmark import (
     RunSpec,
     check_specs,
     control_specs,
+    current_room_limit,
     execute,
     machine_description,
     pareto_front,
@@ -107,6 +108,7 @@ def test_table1_verdicts_follow_the_targets() -> None:
     assert table1_verdict("Rooms3x3-v0", 0.0, "rpg", None, -5.3, 1.0) == "no"
     assert table1_verdict("Rooms3x3-v0", 0.25, "rpg", None, -14.3, 1.0) == "yes"
     assert table1_verdict("Rooms3x3-v0", 0.25, "rpg", None, -14.4, 1.0) == "no"
+    assert current_room_limit("CartPole-v0", 0.0) is None  # no rooms, no limit: the 2% rule above
     # Controls: below the learned gate's reward on the row; the peer has no target.
     assert table1_verdict("CartPole-v0", 0.0, "bonn-coin", 0.5, 150.0, 0.07, bonn_reward=198.0) == "yes"
     assert table1_verdict("CartPole-v0", 0.0, "bonn-periodic", 0.5, 200.0, 0.07, bonn_reward=198.0) == "no"
@@ -283,4 +285,5 @@ def test_pareto_means_each_point_over_seeds_and_marks_each_front(tmp_path: Path,
                  for r in csv.DictReader(f)]  # fmt: skip
     assert front == [("blind", "0.5", 0.4, -21.0, "True"), ("blind", "1.0", 0.5, -30.0, "False"),
                      ("x=position", "0.5", 0.2, -15.0, "True"), ("x=position", "1.0", 0.1, -26.0, "True"),
-                     ("rpg", "", 1.0, -11.0, "")]  # fmt: skip
+                     ("rpg", "", 1.0, -11.0, ""),
+                     ("current-room limit", "", 1.0, pytest.approx(4.1754, abs=1e-4), "")]  # fmt: skip
