@@ -19,10 +19,15 @@ CartPole-v0:
   # At lambda 1 the acquisitions can die before they are useful unless lambda is warmed up: at
   # epsilon 0.25 on seed 0 (24.6 without, 162.2 at 19% obs with), and at epsilon 0 on 2 of the 5
   # seeds of the Table 1 sweep (41.3 and 42.0, no acquisitions left; benchmarks/README.md).
+  # At epsilon 0 the 4.5 M steps left the row at 5.1% obs against the paper's 5%; 6 M steps, with
+  # lambda reaching 1 at the same 2.25 M, gave 4.2% and 3.6% on seeds 3 and 4 (benchmarks/README.md).
   variants:
     - when: {acquisition_cost: 1.0}
       n_timesteps: !!float 4.5e6
       cost_warmup: 0.5
+    - when: {acquisition_cost: 1.0, epsilon: 0.0}
+      n_timesteps: !!float 6e6
+      cost_warmup: 0.375
 
 # Lambda held at 0 for the first 5 M steps (the task is learned with y free), raised over the
 # next 7 M, then 18 M steps at lambda 1, over which the learning rate decays to 0. The 5 seeds:
