@@ -125,7 +125,9 @@ def test_shipped_hyperparams_cover_cartpole() -> None:
     bonn, rpg = load_hyperparams("bonn", "CartPole-v0"), load_hyperparams("rpg", "CartPole-v0")
     assert (bonn["n_timesteps"], bonn["n_envs"], bonn["n_episodes"], bonn["gamma"]) == (3e6, 8, 32, 0.98)
     assert bonn["policy_kwargs"] == {"n_x": 5, "n_y": 5, "n_gru": 5, "option_model": "gru"}
-    assert load_hyperparams("bonn", "CartPole-v0", acquisition_cost=1.0)["cost_warmup"] == 0.5
+    lambda1 = {eps: load_hyperparams("bonn", "CartPole-v0", epsilon=eps, acquisition_cost=1.0) for eps in (0.0, 0.25)}
+    # The later variant overrides the earlier at epsilon 0 only: lambda reaches 1 at 2.25 M in both.
+    assert {eps: (p["n_timesteps"], p["cost_warmup"]) for eps, p in lambda1.items()} == {0.0: (6e6, 0.375), 0.25: (4.5e6, 0.5)}
     assert (rpg["n_timesteps"], load_hyperparams("rpg", "CartPole-v0", epsilon=0.25)["n_timesteps"]) == (5e5, 1e6)
     for algo in ("bonn", "rpg", "recurrent_ppo"):  # every Table 1 environment has its entry
         for env in ("CartPole-v0", "Rooms3x3-v0", "LunarLander-v3"):
