@@ -20,7 +20,7 @@ CartPole-v0:
   # epsilon 0.25 on seed 0 (24.6 without, 162.2 at 19% obs with), and at epsilon 0 on 2 of the 5
   # seeds of the Table 1 sweep (41.3 and 42.0, no acquisitions left; benchmarks/README.md).
   # At epsilon 0 the 4.5 M steps left the row at 5.1% obs against the paper's 5%; 6 M steps, with
-  # lambda reaching 1 at the same 2.25 M, gave 4.2% and 3.6% on seeds 3 and 4 (benchmarks/README.md).
+  # lambda reaching 1 at the same 2.25 M, give 199.6 at 4.4% on the 5 seeds (benchmarks/README.md).
   variants:
     - when: {acquisition_cost: 1.0}
       n_timesteps: !!float 4.5e6
