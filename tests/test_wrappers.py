@@ -68,6 +68,71 @@ def test_dict_keys_go_to_x() -> None:
     np.testing.assert_array_equal(obs["y"], [0.5, 0.5])
 
 
+class SampledEnv(gym.Env):
+    """Observations sampled from ``space`` (seeded), to compare the split with gymnasium's flatten."""
+
+    def __init__(self, space: spaces.Space) -> None:
+        self.observation_space = space
+        self.action_space = spaces.Discrete(2)
+        self.last = None
+
+    def _obs(self):
+        self.last = self.observation_space.sample()
+        return self.last
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.observation_space.seed(seed)
+        return self._obs(), {}
+
+    def step(self, action):
+        return self._obs(), 0.0, False, False, {}
+
+
+_PARTS = {
+    "flat": spaces.Box(-1, 1, (3,), np.float64),
+    "grid": spaces.Box(0, 255, (2, 3), np.uint8),
+    "bits": spaces.MultiBinary(4),
+    "grid_bits": spaces.MultiBinary([2, 2]),
+    "choice": spaces.Discrete(3, start=1),
+    "choices": spaces.MultiDiscrete([2, 3]),
+}
+
+
+@pytest.mark.parametrize(
+    ("space", "low_level"),
+    [
+        (spaces.Dict(_PARTS), ["grid", "choice"]),
+        (spaces.Dict(_PARTS), None),
+        (spaces.Box(-1, 1, (2, 3), np.float64), [5, 0]),
+        (spaces.MultiDiscrete([3, 2]), [1]),
+        (spaces.Discrete(4), None),
+    ],
+)
+def test_split_matches_gymnasium_flatten(space, low_level) -> None:
+    # Each part is cut as gymnasium would flatten it, cast to float32, x ending with the previous action.
+    env = AcquisitionWrapper(SampledEnv(space), acquisition_cost=0.5, low_level=low_level)
+    base = env.unwrapped
+    obs, _ = env.reset(seed=3)
+    for step in range(3):
+        if isinstance(space, spaces.Dict):
+            x_keys = low_level or []
+            y_keys = [k for k in space.spaces if k not in x_keys]
+            x_want = [spaces.flatten(space[k], base.last[k]) for k in x_keys]
+            y_want = np.concatenate([spaces.flatten(space[k], base.last[k]) for k in y_keys])
+        else:
+            flat = spaces.flatten(space, base.last)
+            x_idx = np.asarray(low_level or [], dtype=np.int64)
+            x_want, y_want = [flat[x_idx]], np.delete(flat, x_idx)
+        prev = np.eye(2, dtype=np.float32)[step - 1] if step else np.zeros(2, np.float32)
+        x_want = np.concatenate([*x_want, prev]).astype(np.float32)
+        assert obs["x"].dtype == obs["y"].dtype == np.float32
+        np.testing.assert_array_equal(obs["x"], x_want)
+        np.testing.assert_array_equal(obs["y"], y_want.astype(np.float32))
+        assert env.observation_space.contains(obs)
+        obs = env.step(np.array([0, step % 2]))[0]
+
+
 def test_terminated_and_truncated_pass_through() -> None:
     env = AcquisitionWrapper(gym.make("CartPole-v0"), acquisition_cost=0.5)
     env.reset(seed=0)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -36,10 +36,14 @@ def _flat_bounds(space: spaces.Space) -> tuple[np.ndarray, np.ndarray]:
     return flat.low.astype(np.float32), flat.high.astype(np.float32)
 
 
-def _flattener(space: spaces.Space) -> Any:
-    """A fast function doing what :func:`gymnasium.spaces.flatten` does for ``space``."""
+def _flattener(space: spaces.Space) -> Callable[[Any], Any] | None:
+    """
+    A fast function doing what :func:`gymnasium.spaces.flatten` does for ``space``, or ``None``
+    where a value of ``space`` is flat already (a 1-D ``Box`` or ``MultiBinary``): the wrapper
+    then takes it as it is, which saves a call per key and step on the rooms.
+    """
     if isinstance(space, (spaces.Box, spaces.MultiBinary)):
-        return np.ravel
+        return None if len(space.shape) == 1 else np.ravel
     return lambda value: spaces.flatten(space, value)
 
 
@@ -89,8 +93,15 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         self.n_actions = int(env.action_space.n)
         self._action_start = int(env.action_space.start)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
-        if isinstance(env.observation_space, spaces.Dict):
-            self._flatten = {k: _flattener(sub) for k, sub in env.observation_space.spaces.items()}
+        # Resolved once: the observation space's type and each part's flattening, looked up per step otherwise.
+        base = env.observation_space
+        self._keyed = isinstance(base, spaces.Dict)
+        if self._keyed:
+            flatten = {k: _flattener(sub) for k, sub in base.spaces.items()}
+            self._x_parts = [(k, flatten[k]) for k in self._x_select]
+            self._y_parts = [(k, flatten[k]) for k in self._y_select]
+        else:
+            self._flatten_base = _flattener(base)
         self.observation_space = spaces.Dict(
             {
                 "x": spaces.Box(
@@ -163,15 +174,14 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
 
     def _observation(self, obs: Any) -> dict[str, np.ndarray]:
         """Cut a base observation into ``{"x": ..., "y": ...}``; ``x`` ends with the previous action."""
-        base = self.env.observation_space
-        if isinstance(base, spaces.Dict):
-            x_parts = [self._flatten[k](obs[k]) for k in self._x_select]
-            y_parts = [self._flatten[k](obs[k]) for k in self._y_select]
-            x = np.concatenate([*x_parts, self._prev_action]).astype(np.float32)
-            y = np.concatenate(y_parts).astype(np.float32)
+        if self._keyed:
+            x_parts = [obs[k] if f is None else f(obs[k]) for k, f in self._x_parts]
+            y_parts = [obs[k] if f is None else f(obs[k]) for k, f in self._y_parts]
+            x = np.concatenate([*x_parts, self._prev_action], dtype=np.float32)
+            y = np.concatenate(y_parts, dtype=np.float32)
         else:
-            flat = spaces.flatten(base, obs)
-            x = np.concatenate([flat[self._x_select], self._prev_action]).astype(np.float32)
+            flat = np.asarray(obs) if self._flatten_base is None else self._flatten_base(obs)
+            x = np.concatenate([flat[self._x_select], self._prev_action], dtype=np.float32)
             y = flat[self._y_select].astype(np.float32)
         return {"x": x, "y": y}
 
