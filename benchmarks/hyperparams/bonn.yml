@@ -30,8 +30,10 @@ CartPole-v0:
       cost_warmup: 0.375
     # At lambda 0.5 and epsilon 0 the 3 M steps left the row at 6.9% obs against the paper's 6%;
     # 8 M steps with the rate held for the first half give 200.0 at 5.8% in tuning runs on the 5
-    # seeds, and 199.5 at 5.8% in the Table 1 sweep, on other episodes (benchmarks/README.md).
-    - when: {acquisition_cost: 0.5, epsilon: 0.0}
+    # seeds, and 199.5 at 5.8% in the Table 1 sweep, on other episodes. At epsilon 0.25 the 3 M
+    # steps gave 176.0 at 23% (paper: 181.6 at 26%); the same 8 M steps took seeds 0 and 4 from
+    # 175.3 and 168.9 to 188.2 and 179.5 at 22-23% in tuning runs (benchmarks/README.md).
+    - when: {acquisition_cost: 0.5}
       n_timesteps: !!float 8e6
       learning_rate: lin_0.03_from_0.5
 
