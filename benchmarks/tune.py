@@ -61,8 +61,8 @@ def main() -> None:
     parser.add_argument("--n-envs", type=count(1), help="parallel environments (default: the file's n_envs)")
     parser.add_argument("--every", type=step_count, default=100_000)
     parser.add_argument("--save", help="where to save the trained model (.zip), for `sb3-bonn analyze`")
-    parser.add_argument("--set", nargs="*", type=parse_setting, default=[], metavar="NAME=VALUE",
-                        help="constructor keywords to change (as `sb3-bonn train --set`)")  # fmt: skip
+    parser.add_argument("--set", nargs="+", action="extend", type=parse_setting, default=[], metavar="NAME=VALUE",
+                        help="constructor keywords to change (as `sb3-bonn train --set`; repeated --set adds)")  # fmt: skip
     args = parser.parse_args()
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")

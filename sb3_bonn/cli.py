@@ -403,8 +403,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--hyperparams", help="a YAML file or a folder of <algo>.yml (default: benchmarks/hyperparams)")
     tr.add_argument("--eval-episodes", type=count(0), default=100, help="episodes of the final evaluation (0: none)")
     tr.add_argument("--progress-bar", action="store_true")
-    tr.add_argument("--set", nargs="+", type=parse_setting, default=[], metavar="NAME=VALUE",
-                    help="constructor keywords over the file's (policy_kwargs=dict(...) merged into the file's)")  # fmt: skip
+    tr.add_argument("--set", nargs="+", action="extend", type=parse_setting, default=[], metavar="NAME=VALUE",
+                    help="constructor keywords over the file's (policy_kwargs=dict(...) merged into the file's; "
+                         "repeated --set adds to the earlier)")  # fmt: skip
 
     ev = sub.add_parser("eval", help="evaluate a saved model")
     ev.add_argument("path", help="a model saved by `sb3-bonn train --save`")

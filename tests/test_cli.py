@@ -16,7 +16,7 @@ def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[
     main(["train", "--algo", "bonn", "--env", "CartPole-v1", "--acquisition-cost", "0.25", "--low-level", "0", "2",
           "--n-envs", "2", "--timesteps", "4e2", "--seed", "0", "--save", str(path), "--eval-episodes", "2",
           "--tensorboard-log", str(tmp_path / "tb"), "--set", "gamma=0.9", "learning_rate=lin_0.02",
-          "policy_kwargs=dict(n_gru=7)"])  # fmt: skip
+          "--set", "policy_kwargs=dict(n_gru=7)"])  # fmt: skip
     out = capsys.readouterr().out
     assert "obs_fraction" in out
     model = BONN.load(path)
@@ -157,16 +157,16 @@ def test_lunar_lander_blind_with_noise(tmp_path: Path, capsys: pytest.CaptureFix
 def test_tuning_script_takes_indices_and_settings(tmp_path: Path) -> None:
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "tune.py"
     out = subprocess.run([sys.executable, str(script), "--algo", "bonn", "--env", "CartPole-v1", "--timesteps", "3e2",
-                          "--every", "100", "--low-level", "0", "2", "--set", "gamma=0.9", "--save", str(tmp_path / "m.zip")],
-                         check=True, capture_output=True, text=True).stdout  # fmt: skip
-    assert "changed: {'gamma': 0.9}" in out
+                          "--every", "100", "--low-level", "0", "2", "--set", "gamma=0.9", "--set", "n_episodes=3",
+                          "--save", str(tmp_path / "m.zip")], check=True, capture_output=True, text=True).stdout  # fmt: skip
+    assert "changed: {'gamma': 0.9, 'n_episodes': 3}" in out  # a repeated --set adds to the first
     # A line every 100 steps (the update that ends past 300 collects whole episodes).
     steps = [int(line.split(" steps")[0]) for line in out.splitlines() if " steps, " in line]
     assert steps == list(range(100, 100 * len(steps) + 1, 100))
     assert len(steps) >= 3
     assert json.loads(out.split("EVAL after", 1)[1].split(": ", 1)[1])["length_mean"] > 0
     saved = BONN.load(tmp_path / "m.zip")
-    assert saved.gamma == 0.9
+    assert (saved.gamma, saved.n_episodes) == (0.9, 3)
     assert saved.low_level == [0, 2]  # indices, not the strings "0", "2"
 
 
