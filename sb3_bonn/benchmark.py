@@ -443,7 +443,7 @@ def table1_verdict(
     - R-PG: within 2% of the paper's reward or better; on the rooms, within 1.0 of the
       current-room-only limit at the row's epsilon (the paper's figures were means over few
       episodes).
-    - A control (``bonn-coin``, ``bonn-periodic``): BONN's mean reward on the same row above it.
+    - A control (``bonn-coin``, ``bonn-periodic``): BONN's mean reward on the same row and seeds above it.
 
     :param env: the environment id.
     :param epsilon: the action noise.
@@ -451,7 +451,8 @@ def table1_verdict(
     :param cost: lambda (``None`` for the peers without one).
     :param reward: the row's mean reward over seeds.
     :param obs: the row's mean obs_fraction over seeds.
-    :param bonn_reward: the learned BONN's mean reward on the same row and lambda (controls).
+    :param bonn_reward: the learned BONN's mean reward on the same row and lambda, over the seeds the
+        control has (controls).
     """
     if algo in (f"bonn-{c}" for c in CONTROLS):
         return "-" if bonn_reward is None else ("yes" if bonn_reward > reward else "no")
@@ -484,7 +485,7 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
         f"{EVAL_EPISODES} stochastic evaluation episodes per run (the authors' protocol), the deterministic "
         "policy beside; mean ± std over seeds. Reward is the task reward, without the acquisition cost; "
         "obs is acquisitions / steps. Met: BONN >= the paper's reward at <= its obs; R-PG within 2% of "
-        "the paper's (the rooms: within 1.0 of the current-room limit); a control: BONN above it. "
+        "the paper's (the rooms: within 1.0 of the current-room limit); a control: BONN above it on the same seeds. "
         "The coin's deterministic columns are left out: below a rate of 0.5 its most likely choice is never to look.",
         "",
         "| env | ε | algo | λ | seeds | reward | obs | det. reward | det. obs | paper | met | steps | wall s/run |",
@@ -498,13 +499,22 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
 
     grouped = sorted(group(results, "env", "epsilon", "algo", "lambda").items(), key=position)
     means = {key: sum(float(r["reward_mean"]) for r in rs) / len(rs) for key, rs in grouped}
+    by_seed = {key: {r["seed"]: float(r["reward_mean"]) for r in rs} for key, rs in grouped}
+
+    def bonn_on_seeds(env: str, eps: str, cost: str, rs: list[dict[str, str]]) -> float | None:
+        # A control is judged against BONN on its own seeds: a row whose controls are still
+        # running would otherwise be judged against seeds the controls have not reached.
+        bonn = by_seed.get((env, eps, "bonn", cost), {})
+        rewards = [bonn[r["seed"]] for r in rs if r["seed"] in bonn]
+        return sum(rewards) / len(rewards) if rewards else None
+
     for (env, eps, algo, cost), rs in grouped:
         values = {k: [float(r[k]) for r in rs] for k in ("reward_mean", "obs_fraction", "det_reward_mean",
                                                            "det_obs_fraction", "timesteps", "wall_s")}  # fmt: skip
         paper = PAPER_TABLE1.get((env, float(eps), algo, float(cost) if cost else None))
         met = table1_verdict(
             env, float(eps), algo, float(cost) if cost else None, means[(env, eps, algo, cost)],
-            sum(values["obs_fraction"]) / len(rs), means.get((env, eps, "bonn", cost)),
+            sum(values["obs_fraction"]) / len(rs), bonn_on_seeds(env, eps, cost, rs),
         )  # fmt: skip
         det = ["-", "-"] if algo == "bonn-coin" else [_mean_std(values[k]) for k in ("det_reward_mean", "det_obs_fraction")]
         lines.append(

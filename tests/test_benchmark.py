@@ -123,15 +123,20 @@ def test_table1_report_means_over_seeds_and_marks_the_controls() -> None:
         return {"key": f"{algo}{cost}{seed}", "low_level": "", **values}
 
     rows = [row("bonn", "0.5", 0, 200.0, 0.05), row("bonn", "0.5", 1, 199.0, 0.07),
-            row("bonn-coin", "0.5", 0, 150.0, 0.06), row("bonn-periodic", "0.5", 0, 199.6, 0.06)]  # fmt: skip
+            row("bonn-coin", "0.5", 1, 199.2, 0.06), row("bonn-periodic", "0.5", 0, 199.6, 0.06)]  # fmt: skip
     lines = {line.split(" | ")[2]: line for line in table1_report(rows, wall_s=12.0, ran=2).splitlines() if "CartPole" in line}
-    # BONN's mean 199.5 at 0.06 is short of 199.7; it is above the coin, below the period.
+    # BONN's mean 199.5 at 0.06 is short of 199.7. Each control is judged on its own seed: the coin
+    # (seed 1) beats BONN's 199.0 there, the period (seed 0) is under its 200.0, though against the
+    # mean over both seeds the verdicts would be the other way round.
     assert "| 2 | 199.5 ± 0.5 | 0.06 ± 0.01 |" in lines["bonn"]
     assert "| 199.7 at 6% | no |" in lines["bonn"]
-    assert "| - | yes |" in lines["bonn-coin"]
+    assert "| - | no |" in lines["bonn-coin"]
     assert "| 0.06 ± 0 | - | - |" in lines["bonn-coin"]  # its most likely choice never looks: no det. figures
     assert "| 0.06 ± 0 | 199.6 ± 0 | 0.06 ± 0 |" in lines["bonn-periodic"]
-    assert "| - | no |" in lines["bonn-periodic"]
+    assert "| - | yes |" in lines["bonn-periodic"]
+    rows[2]["seed"] = "2"  # a control on a seed BONN has not run: no verdict
+    coin = next(line for line in table1_report(rows).splitlines() if "| bonn-coin |" in line)
+    assert "| - | - |" in coin
     report = table1_report(rows, wall_s=12.0, ran=2)
     assert "The 4 runs took 40 s of training in all (one core each), on cpu A." in report
     assert "trained 2 of them in 12 s" in report
