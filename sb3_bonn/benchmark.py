@@ -498,7 +498,6 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
         return env, float(eps), float(cost or 0), order.get(algo, len(order))
 
     grouped = sorted(group(results, "env", "epsilon", "algo", "lambda").items(), key=position)
-    means = {key: sum(float(r["reward_mean"]) for r in rs) / len(rs) for key, rs in grouped}
     by_seed = {key: {r["seed"]: float(r["reward_mean"]) for r in rs} for key, rs in grouped}
 
     def bonn_on_seeds(env: str, eps: str, cost: str, rs: list[dict[str, str]]) -> float | None:
@@ -513,7 +512,7 @@ def table1_report(results: Sequence[dict[str, str]], wall_s: float | None = None
                                                            "det_obs_fraction", "timesteps", "wall_s")}  # fmt: skip
         paper = PAPER_TABLE1.get((env, float(eps), algo, float(cost) if cost else None))
         met = table1_verdict(
-            env, float(eps), algo, float(cost) if cost else None, means[(env, eps, algo, cost)],
+            env, float(eps), algo, float(cost) if cost else None, sum(values["reward_mean"]) / len(rs),
             sum(values["obs_fraction"]) / len(rs), bonn_on_seeds(env, eps, cost, rs),
         )  # fmt: skip
         det = ["-", "-"] if algo == "bonn-coin" else [_mean_std(values[k]) for k in ("det_reward_mean", "det_obs_fraction")]
