@@ -36,6 +36,13 @@ CartPole-v0:
     - when: {acquisition_cost: 0.5}
       n_timesteps: !!float 8e6
       learning_rate: lin_0.03_from_0.5
+    # At lambda 1 and epsilon 0.25 the 4.5 M steps gave 166.3 at 18% obs (paper: 172.2 at 20%);
+    # the same 8 M steps with the rate held for half, lambda reaching 1 at the same 2.25 M, took
+    # seed 3 from 156.0 to 168.6 at 19% in a tuning run (benchmarks/README.md).
+    - when: {acquisition_cost: 1.0, epsilon: 0.25}
+      n_timesteps: !!float 8e6
+      learning_rate: lin_0.03_from_0.5
+      cost_warmup: 0.28125
 
 # Lambda held at 0 for the first 5 M steps (the task is learned with y free), raised over the
 # next 7 M, then 18 M steps at lambda 1, over which the learning rate decays to 0. The 5 seeds:
