@@ -231,7 +231,7 @@ def run_sweep(
     Run every spec not already in ``results`` under the same hyperparameters (:func:`with_settings`:
     a run trained under other settings of the files is trained again), ``workers`` processes at a
     time, appending each finished run to the CSV as soon as it ends, with a progress line of runs
-    done and time left.
+    done and time left (the finished runs' mean wall time for each run to go, ``workers`` at a time).
     Every setting is built once first (:func:`check_specs`). A run that fails is logged and the
     others go on; the sweep raises at the end, naming the failed runs.
 
@@ -260,6 +260,7 @@ def run_sweep(
     results.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     finished = 0
+    walls: list[float] = []
     failed: list[str] = []
     if todo:
         context = multiprocessing.get_context("spawn")
@@ -279,8 +280,12 @@ def run_sweep(
                         continue
                     _append(results, row)
                     finished += 1
+                    walls.append(float(row["wall_s"]))
                     elapsed = time.perf_counter() - start
-                    left = elapsed / finished * (len(todo) - finished)
+                    # From the runs' own times, not the sweep's: after a restart the first run to
+                    # end is one of several going, and elapsed / finished would count it alone.
+                    remaining = len(todo) - finished
+                    left = sum(walls) / len(walls) * remaining / max(1, min(workers, remaining))
                     log(
                         f"[{total - len(todo) + finished}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
                         f"lambda={spec.acquisition_cost} seed={spec.seed}: reward {row['reward_mean']:.1f}, "

@@ -160,6 +160,21 @@ def instant_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | N
     return row
 
 
+def hundred_second_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
+    """:func:`instant_run` reporting a wall time of 100 s."""
+    return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 100.0}
+
+
+def test_the_time_left_is_read_from_the_runs_own_times(tmp_path: Path) -> None:
+    specs = [RunSpec("CartPole-v1", "rpg", seed, timesteps=200) for seed in range(4)]
+    logs: list[str] = []
+    run_sweep(specs, tmp_path / "runs.csv", workers=2, log=logs.append, runner=hundred_second_run)
+    # 3 runs of 100 s on 2 workers, 2, then the last one alone; the sweep's own seconds would say ~0 s.
+    assert [line.rsplit(", ", 1)[1] for line in logs if line.startswith("[")] == [
+        f"~{left} s left" for left in (150, 100, 100, 0)
+    ]
+
+
 def test_a_changed_hyperparameter_file_does_not_match_older_runs(tmp_path: Path) -> None:
     hyperparams = tmp_path / "rpg.yml"
     hyperparams.write_text("CartPole-v1:\n  n_episodes: 4\n  learning_rate: 0.01\n")
