@@ -20,7 +20,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_bonn.cli import count, make_env_source, parse_low_level, parse_setting, step_count, train
+from sb3_bonn.cli import add_settings_flag, count, make_env_source, parse_low_level, step_count, train
 from sb3_bonn.common.episodic import obs_fraction
 from sb3_bonn.common.evaluation import evaluate
 
@@ -61,8 +61,7 @@ def main() -> None:
     parser.add_argument("--n-envs", type=count(1), help="parallel environments (default: the file's n_envs)")
     parser.add_argument("--every", type=step_count, default=100_000)
     parser.add_argument("--save", help="where to save the trained model (.zip), for `sb3-bonn analyze`")
-    parser.add_argument("--set", nargs="+", action="extend", type=parse_setting, default=[], metavar="NAME=VALUE",
-                        help="constructor keywords to change (as `sb3-bonn train --set`; repeated --set adds)")  # fmt: skip
+    add_settings_flag(parser)
     args = parser.parse_args()
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")

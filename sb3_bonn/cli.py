@@ -386,6 +386,17 @@ def _add_env_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--epsilon", type=float, default=0.0, help="probability that an action is replaced by a random one")
 
 
+def add_settings_flag(parser: argparse.ArgumentParser) -> None:
+    """
+    The ``--set NAME=VALUE ...`` flag (:func:`parse_setting`), of ``train`` and of the tuning script.
+
+    :param parser: the parser to add it to.
+    """
+    parser.add_argument("--set", nargs="+", action="extend", type=parse_setting, default=[], metavar="NAME=VALUE",
+                        help="constructor keywords over the file's (policy_kwargs=dict(...) merged into the file's; "
+                             "repeated --set adds to the earlier)")  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-bonn", description=__doc__)
     parser.add_argument("--threads", type=count(1), default=1, help="torch threads (1 is fastest for these networks)")
@@ -403,9 +414,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--hyperparams", help="a YAML file or a folder of <algo>.yml (default: benchmarks/hyperparams)")
     tr.add_argument("--eval-episodes", type=count(0), default=100, help="episodes of the final evaluation (0: none)")
     tr.add_argument("--progress-bar", action="store_true")
-    tr.add_argument("--set", nargs="+", action="extend", type=parse_setting, default=[], metavar="NAME=VALUE",
-                    help="constructor keywords over the file's (policy_kwargs=dict(...) merged into the file's; "
-                         "repeated --set adds to the earlier)")  # fmt: skip
+    add_settings_flag(tr)
 
     ev = sub.add_parser("eval", help="evaluate a saved model")
     ev.add_argument("path", help="a model saved by `sb3-bonn train --save`")
