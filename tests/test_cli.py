@@ -131,11 +131,8 @@ def test_shipped_hyperparams_cover_cartpole() -> None:
         assert lambda05["learning_rate"](1.0) == 0.03 != bonn["learning_rate"](0.6)
     assert bonn["policy_kwargs"] == {"n_x": 5, "n_y": 5, "n_gru": 5, "option_model": "gru"}
     lambda1 = {eps: load_hyperparams("bonn", "CartPole-v0", epsilon=eps, acquisition_cost=1.0) for eps in (0.0, 0.25)}
-    # Each epsilon's variant overrides the lambda-1 one: lambda reaches 1 at 2.25 M in both.
-    schedules = {eps: (p["n_timesteps"], p["cost_warmup"]) for eps, p in lambda1.items()}
-    assert schedules == {0.0: (6e6, 0.375), 0.25: (8e6, 0.28125)}
-    # At epsilon 0.25 the rate is held for half, as at lambda 0.5; at epsilon 0 it decays from the start.
-    assert (lambda1[0.25]["learning_rate"](0.6), lambda1[0.0]["learning_rate"](0.6)) == (0.03, 0.018)
+    # The later variant overrides the earlier at epsilon 0 only: lambda reaches 1 at 2.25 M in both.
+    assert {eps: (p["n_timesteps"], p["cost_warmup"]) for eps, p in lambda1.items()} == {0.0: (6e6, 0.375), 0.25: (4.5e6, 0.5)}
     assert (rpg["n_timesteps"], load_hyperparams("rpg", "CartPole-v0", epsilon=0.25)["n_timesteps"]) == (5e5, 1e6)
     for algo in ("bonn", "rpg", "recurrent_ppo"):  # every Table 1 environment has its entry
         for env in ("CartPole-v0", "Rooms3x3-v0", "LunarLander-v3"):

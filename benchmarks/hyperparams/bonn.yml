@@ -36,13 +36,9 @@ CartPole-v0:
     - when: {acquisition_cost: 0.5}
       n_timesteps: !!float 8e6
       learning_rate: lin_0.03_from_0.5
-    # At lambda 1 and epsilon 0.25 the 4.5 M steps gave 166.3 at 18% obs (paper: 172.2 at 20%);
-    # the same 8 M steps with the rate held for half, lambda reaching 1 at the same 2.25 M, took
-    # seed 3 from 156.0 to 168.6 at 19% in a tuning run (benchmarks/README.md).
-    - when: {acquisition_cost: 1.0, epsilon: 0.25}
-      n_timesteps: !!float 8e6
-      learning_rate: lin_0.03_from_0.5
-      cost_warmup: 0.28125
+    # At lambda 1 and epsilon 0.25 the same 8 M steps (lambda at 1 by the same 2.25 M) gave 168.2
+    # at 18% on the 5 seeds against the 4.5 M steps' 166.3 at 18%, the deterministic policy 170.6
+    # against 172.3: no gain for 1.8 times the steps, so the 4.5 M steps stay (benchmarks/README.md).
 
 # Lambda held at 0 for the first 5 M steps (the task is learned with y free), raised over the
 # next 7 M, then 18 M steps at lambda 1, over which the learning rate decays to 0. The 5 seeds:
