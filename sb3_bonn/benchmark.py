@@ -259,8 +259,7 @@ def run_sweep(
     check_specs(todo, hyperparams)
     results.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    finished = 0
-    walls: list[float] = []
+    walls: list[float] = []  # of the runs finished so far
     failed: list[str] = []
     if todo:
         context = multiprocessing.get_context("spawn")
@@ -279,15 +278,14 @@ def run_sweep(
                         log(f"FAILED {spec.env} eps={spec.epsilon} {spec.label} seed={spec.seed}: {error!r}")
                         continue
                     _append(results, row)
-                    finished += 1
                     walls.append(float(row["wall_s"]))
                     elapsed = time.perf_counter() - start
                     # From the runs' own times, not the sweep's: after a restart the first run to
                     # end is one of several going, and elapsed / finished would count it alone.
-                    remaining = len(todo) - finished
+                    remaining = len(todo) - len(walls)
                     left = sum(walls) / len(walls) * remaining / max(1, min(workers, remaining))
                     log(
-                        f"[{total - len(todo) + finished}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
+                        f"[{total - len(todo) + len(walls)}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
                         f"lambda={spec.acquisition_cost} seed={spec.seed}: reward {row['reward_mean']:.1f}, "
                         f"obs {row['obs_fraction']:.3f} ({row['wall_s']:.0f} s); {elapsed:.0f} s elapsed, ~{left:.0f} s left"
                     )
