@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import hashlib
+import heapq
 import io
 import json
 import multiprocessing
@@ -218,6 +219,25 @@ def check_specs(specs: Iterable[RunSpec], hyperparams: str | None = None) -> Non
         model.env.close()
 
 
+def time_left(walls: Sequence[float], ages: Sequence[float], queued: int, workers: int) -> float:
+    """
+    The wall time a sweep has left if every run to go takes the finished runs' mean: each run still
+    going has that mean less its age left, and each queued run takes the first worker to free up.
+
+    :param walls: the wall times of the runs finished so far (at least one).
+    :param ages: how long each run still going has been going.
+    :param queued: the runs not started yet.
+    :param workers: the parallel processes.
+    :return: seconds until the last run ends.
+    """
+    mean = sum(walls) / len(walls)
+    free = [max(0.0, mean - age) for age in ages] + [0.0] * max(0, workers - len(ages))
+    heapq.heapify(free)
+    for _ in range(queued):
+        heapq.heapreplace(free, free[0] + mean)
+    return max(free, default=0.0)
+
+
 def run_sweep(
     specs: Sequence[RunSpec],
     results: str | Path,
@@ -231,7 +251,7 @@ def run_sweep(
     Run every spec not already in ``results`` under the same hyperparameters (:func:`with_settings`:
     a run trained under other settings of the files is trained again), ``workers`` processes at a
     time, appending each finished run to the CSV as soon as it ends, with a progress line of runs
-    done and time left (the finished runs' mean wall time for each run to go, ``workers`` at a time).
+    done and time left (:func:`time_left`).
     Every setting is built once first (:func:`check_specs`). A run that fails is logged and the
     others go on; the sweep raises at the end, naming the failed runs.
 
@@ -267,10 +287,15 @@ def run_sweep(
             pending: dict[Future[dict[str, Any]], RunSpec] = {
                 pool.submit(runner, spec, tensorboard_log, hyperparams): spec for spec in todo
             }
+            began: dict[Future[dict[str, Any]], float] = {}  # of the runs going, by the sweep's clock
             while pending:
+                # The pool starts runs in the order they were submitted, one as each worker frees up.
+                for future in list(pending)[:workers]:
+                    began.setdefault(future, time.perf_counter())
                 complete, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in complete:
                     spec = pending.pop(future)
+                    began.pop(future, None)  # runs shorter than a turn of this loop were never seen going
                     try:
                         row = future.result()
                     except Exception as error:  # the other runs go on; this one is reported at the end
@@ -279,11 +304,12 @@ def run_sweep(
                         continue
                     _append(results, row)
                     walls.append(float(row["wall_s"]))
-                    elapsed = time.perf_counter() - start
+                    now = time.perf_counter()
+                    elapsed = now - start
                     # From the runs' own times, not the sweep's: after a restart the first run to
                     # end is one of several going, and elapsed / finished would count it alone.
-                    remaining = len(todo) - len(walls)
-                    left = sum(walls) / len(walls) * remaining / max(1, min(workers, remaining))
+                    going = [now - began[f] for f in list(pending)[:workers] if f in began]
+                    left = time_left(walls, going, len(pending) - len(going), workers)
                     log(
                         f"[{total - len(todo) + len(walls)}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
                         f"lambda={spec.acquisition_cost} seed={spec.seed}: reward {row['reward_mean']:.1f}, "

@@ -19,6 +19,7 @@ from sb3_bonn.benchmark import (
     table1_rows,
     table1_specs,
     table1_verdict,
+    time_left,
     with_settings,
 )
 from sb3_bonn.cli import main
@@ -160,19 +161,32 @@ def instant_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | N
     return row
 
 
-def hundred_second_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
-    """:func:`instant_run` reporting a wall time of 100 s."""
-    return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 100.0}
+def long_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
+    """:func:`instant_run` reporting a wall time of 10,000 s."""
+    return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0}
 
 
 def test_the_time_left_is_read_from_the_runs_own_times(tmp_path: Path) -> None:
     specs = [RunSpec("CartPole-v1", "rpg", seed, timesteps=200) for seed in range(4)]
     logs: list[str] = []
-    run_sweep(specs, tmp_path / "runs.csv", workers=2, log=logs.append, runner=hundred_second_run)
-    # 3 runs of 100 s on 2 workers, 2, then the last one alone; the sweep's own seconds would say ~0 s.
-    assert [line.rsplit(", ", 1)[1] for line in logs if line.startswith("[")] == [
-        f"~{left} s left" for left in (150, 100, 100, 0)
-    ]
+    run_sweep(specs, tmp_path / "runs.csv", workers=2, log=logs.append, runner=long_run)
+    # 3 runs to go on 2 workers: two more rounds, or one if the first two ended together; the sweep's
+    # own seconds would say ~0 s. The runs going are a few real seconds old, off their time left.
+    left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
+    assert len(left) == 4
+    assert min(abs(left[0] - 20_000), abs(left[0] - 10_000)) < 60
+    assert left[1:] == pytest.approx([10_000, 10_000, 0], abs=60)
+
+
+def test_the_time_left_takes_off_what_the_runs_going_have_done() -> None:
+    # Mean 100 s: the run going for 90 s has 10 s left, then the queued run follows it on its worker.
+    assert time_left([100.0], [90.0, 0.0], queued=1, workers=2) == pytest.approx(110)
+    assert time_left([100.0], [90.0, 0.0], queued=0, workers=2) == pytest.approx(100)
+    # The last run, going for 70 s of the mean's 100: 30 s, not the 100 counted for it before.
+    assert time_left([80.0, 120.0], [70.0], queued=0, workers=2) == pytest.approx(30)
+    # A free worker takes a queued run at once; an overdue run counts as about to end.
+    assert time_left([100.0], [], queued=3, workers=2) == pytest.approx(200)
+    assert time_left([100.0], [150.0], queued=0, workers=1) == 0
 
 
 def test_a_changed_hyperparameter_file_does_not_match_older_runs(tmp_path: Path) -> None:
