@@ -287,7 +287,7 @@ def run_sweep(
             pending: dict[Future[dict[str, Any]], RunSpec] = {
                 pool.submit(runner, spec, tensorboard_log, hyperparams): spec for spec in todo
             }
-            began: dict[Future[dict[str, Any]], float] = {}  # of the runs going, by the sweep's clock
+            began: dict[Future[dict[str, Any]], float] = {}  # the runs going: when each started
             while pending:
                 # The pool starts runs in the order they were submitted, one as each worker frees up.
                 for future in list(pending)[:workers]:
@@ -308,7 +308,7 @@ def run_sweep(
                     elapsed = now - start
                     # From the runs' own times, not the sweep's: after a restart the first run to
                     # end is one of several going, and elapsed / finished would count it alone.
-                    going = [now - began[f] for f in list(pending)[:workers] if f in began]
+                    going = [now - t for t in began.values()]  # the finished ones were popped
                     left = time_left(walls, going, len(pending) - len(going), workers)
                     log(
                         f"[{total - len(todo) + len(walls)}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
