@@ -667,7 +667,8 @@ def run_pareto(
     """
     ``sb3-bonn benchmark pareto``: the paper's Figure "compa". BONN over a sweep of lambda in
     the blind setting and with ``low_level``, R-PG beside; each (setting, lambda) is one point,
-    the mean over seeds; the front of each setting is written as CSV and drawn as a PNG.
+    the mean over seeds; the front of each setting is written as CSV and drawn as a PNG, with
+    each run's own point faint beside it.
 
     :param env: the environment id.
     :param epsilon: the action noise.
@@ -694,10 +695,12 @@ def run_pareto(
     stem = f"pareto_{env}_eps{epsilon}"
     rows = run_sweep(specs, out / f"{stem}_runs.csv", workers, tensorboard_log, log=log)
     points: dict[str, list[tuple[float, float, float]]] = {}
+    runs: dict[str, list[tuple[float, float]]] = {}  # each run's own point: a mean can sit where no policy did
     for (algo, split, cost), rs in group(rows, "algo", "low_level", "lambda").items():
         if algo != "bonn":
             continue
         setting = "blind" if not split else "x=" + split.replace(" ", "+")
+        runs.setdefault(setting, []).extend((float(r["obs_fraction"]), float(r["reward_mean"])) for r in rs)
         obs = sum(float(r["obs_fraction"]) for r in rs) / len(rs)
         reward = sum(float(r["reward_mean"]) for r in rs) / len(rs)
         points.setdefault(setting, []).append((float(cost), obs, reward))
@@ -718,9 +721,9 @@ def run_pareto(
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for setting, pts in points.items():
-        ax.scatter([o for _, o, _ in pts], [r for _, _, r in pts], alpha=0.4)
         front = pareto_front((o, r) for _, o, r in pts)
-        ax.plot([o for o, _ in front], [r for _, r in front], marker="o", label=f"BONN, {setting}")
+        (line,) = ax.plot([o for o, _ in front], [r for _, r in front], marker="o", label=f"BONN, {setting} (means)")
+        ax.scatter([o for o, _ in runs[setting]], [r for _, r in runs[setting]], s=12, alpha=0.4, color=line.get_color())
     if rpg:
         ax.axhline(sum(rpg) / len(rpg), color="grey", linestyle="--", label="R-PG (obs = 1)")
     if limit is not None:

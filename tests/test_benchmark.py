@@ -312,8 +312,19 @@ def test_pareto_means_each_point_over_seeds_and_marks_each_front(tmp_path: Path,
                      **{"lambda": c}) for a, split, c, s, r, o in runs]  # fmt: skip
 
     monkeypatch.setattr(benchmark, "run_sweep", fake_sweep)
+    plt = benchmark.pyplot()
+    figures: list = []
+    monkeypatch.setattr(plt, "close", figures.append)  # keep the figure to read what was drawn
     png = run_pareto(env="Rooms2x2-v0", epsilon=0.25, lambdas=(0.5, 1.0), seeds=2, out=tmp_path, log=lambda _: None)
     assert png.exists()
+    (ax,) = figures[0].axes
+    # each run faint beside the means, in its setting's colour: blind's four, position's four
+    drawn = [sorted(map(tuple, c.get_offsets().tolist())) for c in ax.collections]
+    assert drawn == [[(0.3, -22.0), (0.5, -30.0), (0.5, -30.0), (0.5, -20.0)],
+                     [(0.1, -27.0), (0.1, -25.0), (0.2, -15.0), (0.2, -15.0)]]  # fmt: skip
+    from matplotlib.colors import to_rgb
+
+    assert [tuple(c.get_facecolor()[0][:3]) for c in ax.collections] == [to_rgb(line.get_color()) for line in ax.lines[:2]]
     with (tmp_path / "pareto_Rooms2x2-v0_eps0.25_front.csv").open() as f:
         front = [(r["setting"], r["lambda"], float(r["obs_fraction"]), float(r["reward_mean"]), r["on_front"])
                  for r in csv.DictReader(f)]  # fmt: skip
