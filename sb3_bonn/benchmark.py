@@ -639,6 +639,102 @@ def run_table1(
 
 
 # --------------------------------------------------------------------------- Pareto front
+# (env, epsilon) -> the paper's point of Section 5.3, (reward, obs_fraction): the x = position
+# agent's "about -18 at 16%" on the 2 x 2 rooms with action noise.
+PAPER_PARETO: dict[tuple[str, float], tuple[float, float]] = {("Rooms2x2-v0", 0.25): (-18.0, 0.16)}
+
+
+def undominated(points: Iterable[tuple[float, float]], by: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
+    """
+    The points ``(obs_fraction, reward)`` that no point of ``by`` dominates, i.e. none has as few
+    or fewer looks and as much or more reward.
+
+    :param points: the points to judge.
+    :param by: the points they are judged against.
+    """
+    return [(o, r) for o, r in points if not any(bo <= o and br >= r for bo, br in by)]
+
+
+def _mean_point(rs: Sequence[dict[str, str]]) -> tuple[float, float]:
+    """The runs' mean ``(obs_fraction, reward)``: one point of a front."""
+    return sum(float(r["obs_fraction"]) for r in rs) / len(rs), sum(float(r["reward_mean"]) for r in rs) / len(rs)
+
+
+def _setting(split: str) -> str:
+    """A results row's ``low_level`` as the name of its setting: ``blind`` or ``x=<keys>``."""
+    return "blind" if not split else "x=" + split.replace(" ", "+")
+
+
+def pareto_report(rows: Sequence[dict[str, str]], env: str, epsilon: float) -> str:
+    """
+    The Pareto sweep as Markdown: each (setting, lambda) point as mean ± std over seeds, and the
+    targets of Section 5.3 judged from the runs: which blind points no point of the other setting
+    dominates, on the means and seed by seed, and whether that setting reaches the paper's point.
+
+    :param rows: the sweep's rows of its results file.
+    :param env: the environment id.
+    :param epsilon: the action noise.
+    """
+    bonn = [r for r in rows if r["algo"] == "bonn"]
+    settings = list(dict.fromkeys(_setting(r["low_level"]) for r in sorted(bonn, key=lambda r: r["low_level"])))
+    costs = sorted({float(r["lambda"]) for r in bonn})
+    runs = {(_setting(split), float(cost)): rs for (split, cost), rs in group(bonn, "low_level", "lambda").items()}
+
+    def cell(rs: Sequence[dict[str, str]] | None) -> str:
+        if not rs:
+            return "-"
+        rewards, obs = ([float(r[k]) for r in rs] for k in ("reward_mean", "obs_fraction"))
+        return f"{_mean_std(rewards)} at {_mean_std(obs)} ({len(rs)} seeds)"
+
+    def shown(cost: float, o: float, r: float) -> str:
+        return f"λ {cost:g}: {r:.2f} at {o:.3f}"
+
+    lines = [
+        f"# Reward against cost: {env}, ε = {epsilon}",
+        "",
+        f"{EVAL_EPISODES} stochastic evaluation episodes per run; reward mean ± std over seeds at obs "
+        "(acquisitions / steps) mean ± std. A point dominates another with as few or fewer looks and as "
+        "much or more reward.",
+        "",
+        "| λ | " + " | ".join(settings) + " |",
+        "|---" * (len(settings) + 1) + "|",
+    ]
+    lines += [f"| {cost:g} | " + " | ".join(cell(runs.get((s, cost))) for s in settings) + " |" for cost in costs]
+    rpg = [float(r["reward_mean"]) for r in rows if r["algo"] == "rpg"]
+    if rpg:
+        lines.append(f"| R-PG (obs 1) | {_mean_std(rpg)} ({len(rpg)} seeds) |" + " |" * (len(settings) - 1))
+    limit = current_room_limit(env, epsilon)
+    if limit is not None:
+        lines.append(f"| current-room limit (obs 1) | {limit:.2f} |" + " |" * (len(settings) - 1))
+    lines.append("")
+    seeds = sorted({r["seed"] for r in bonn}, key=int)
+    paper = PAPER_PARETO.get((env, epsilon))
+    for other in (s for s in settings if s != "blind"):
+        means = {s: {c: _mean_point(runs[(s, c)]) for c in costs if (s, c) in runs} for s in ("blind", other)}
+        left = [(c, *p) for c, p in means["blind"].items() if p in undominated([p], list(means[other].values()))]
+        lines.append(f"- {other} against blind, on the means: blind points no {other} point dominates: "
+                     + (", ".join(shown(*x) for x in left) if left else "none") + ".")  # fmt: skip
+        per_seed = []
+        for seed in seeds:
+            mine = {s: {c: _mean_point([r for r in runs.get((s, c), []) if r["seed"] == seed]) for c in costs
+                        if any(r["seed"] == seed for r in runs.get((s, c), []))} for s in ("blind", other)}  # fmt: skip
+            if not mine["blind"] or not mine[other]:
+                continue
+            kept = [(c, *p) for c, p in mine["blind"].items() if p in undominated([p], list(mine[other].values()))]
+            per_seed.append(f"seed {seed}: " + (", ".join(shown(*x) for x in kept) if kept else "none"))
+        lines.append(
+            f"- The same seed by seed (each seed's blind runs against its {other} runs): " + "; ".join(per_seed) + "."
+        )
+        if paper is not None:
+            reached = [(c, o, r) for c, (o, r) in means[other].items() if o <= paper[1] and r >= paper[0]]
+            lines.append(
+                f"- The paper's point, about {paper[0]:g} at <= {paper[1]:.0%} obs, by the {other} means: "
+                + (", ".join(shown(*x) for x in reached) + ": met" if reached else "not met")
+                + "."
+            )
+    return "\n".join(lines) + "\n"
+
+
 def pareto_front(points: Iterable[tuple[float, float]]) -> list[tuple[float, float]]:
     """
     The points ``(obs_fraction, reward)`` that no other point beats on both (less obs, more reward).
@@ -699,10 +795,9 @@ def run_pareto(
     for (algo, split, cost), rs in group(rows, "algo", "low_level", "lambda").items():
         if algo != "bonn":
             continue
-        setting = "blind" if not split else "x=" + split.replace(" ", "+")
+        setting = _setting(split)
         runs.setdefault(setting, []).extend((float(r["obs_fraction"]), float(r["reward_mean"])) for r in rs)
-        obs = sum(float(r["obs_fraction"]) for r in rs) / len(rs)
-        reward = sum(float(r["reward_mean"]) for r in rs) / len(rs)
+        obs, reward = _mean_point(rs)
         points.setdefault(setting, []).append((float(cost), obs, reward))
     rpg = [float(r["reward_mean"]) for r in rows if r["algo"] == "rpg"]
     front_csv = io.StringIO()
@@ -736,5 +831,6 @@ def run_pareto(
     png = out / f"{stem}.png"
     fig.savefig(png, dpi=120)
     plt.close(fig)
-    log(f"wrote {out / f'{stem}_runs.csv'}, {out / f'{stem}_front.csv'} and {png}")
+    write_text(out / f"{stem}.md", pareto_report(rows, env, epsilon))
+    log(f"wrote {out / f'{stem}_runs.csv'}, {out / f'{stem}_front.csv'}, {out / f'{stem}.md'} and {png}")
     return png

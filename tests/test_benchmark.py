@@ -12,6 +12,7 @@ from sb3_bonn.benchmark import (
     execute,
     machine_description,
     pareto_front,
+    pareto_report,
     read_results,
     run_pareto,
     run_sweep,
@@ -20,6 +21,7 @@ from sb3_bonn.benchmark import (
     table1_specs,
     table1_verdict,
     time_left,
+    undominated,
     with_settings,
 )
 from sb3_bonn.cli import main
@@ -296,6 +298,37 @@ def test_write_text_replaces_a_file_whole(tmp_path: Path) -> None:
     assert [p.name for p in path.parent.iterdir()] == ["table.md"]  # no temporary file left
 
 
+def test_undominated_keeps_what_no_point_has_at_fewer_looks_and_more_reward() -> None:
+    by = [(0.2, -10.0), (0.5, 3.0)]
+    points = [(0.2, -10.0), (0.6, 3.0), (0.1, -100.0), (0.4, 5.0), (0.3, -12.0)]
+    assert undominated(points, by) == [(0.1, -100.0), (0.4, 5.0)]  # ties are dominated
+
+
+def test_pareto_report_judges_the_means_each_seed_and_the_papers_point() -> None:
+    # (algo, low_level, lambda, seed, reward, obs)
+    runs = [("rpg", "", "", 0, 3.0, 1.0), ("rpg", "", "", 1, 5.0, 1.0),
+            ("bonn", "", "1.0", 0, 2.0, 0.5), ("bonn", "", "1.0", 1, -100.0, 0.1),
+            ("bonn", "position", "1.0", 0, 3.0, 0.3), ("bonn", "position", "1.0", 1, -10.0, 0.2),
+            ("bonn", "position", "2.0", 0, -10.0, 0.15), ("bonn", "position", "2.0", 1, -20.0, 0.14)]  # fmt: skip
+    rows = [dict(dict.fromkeys(FIELDS, "0"), algo=a, low_level=split, seed=str(s), reward_mean=str(r), obs_fraction=str(o),
+                 **{"lambda": c}) for a, split, c, s, r, o in runs]  # fmt: skip
+    lines = pareto_report(rows, "Rooms2x2-v0", 0.25).splitlines()
+    assert "| 1 | -49 ± 51 at 0.3 ± 0.2 (2 seeds) | -3.5 ± 6.5 at 0.25 ± 0.05 (2 seeds) |" in lines
+    assert "| 2 | - | -15 ± 5 at 0.145 ± 0.005 (2 seeds) |" in lines
+    assert "| R-PG (obs 1) | 4 ± 1 (2 seeds) | |" in lines
+    assert "| current-room limit (obs 1) | 4.18 | |" in lines
+    # The blind mean (0.3, -49) lies under x=position's (0.25, -3.5); seed 1's blind run looks
+    # less than any of its position runs; the position lambda 2 mean meets -18 at <= 16%.
+    assert lines[-3:] == [
+        "- x=position against blind, on the means: blind points no x=position point dominates: none.",
+        "- The same seed by seed (each seed's blind runs against its x=position runs): seed 0: none; "
+        "seed 1: λ 1: -100.00 at 0.100.",
+        "- The paper's point, about -18 at <= 16% obs, by the x=position means: λ 2: -15.00 at 0.145: met.",
+    ]
+    # Without the cheap position point the paper's point is not reached.
+    assert pareto_report(rows[:-2], "Rooms2x2-v0", 0.25).splitlines()[-1].endswith("by the x=position means: not met.")
+
+
 def test_pareto_means_each_point_over_seeds_and_marks_each_front(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import sb3_bonn.benchmark as benchmark
 
@@ -317,6 +350,9 @@ def test_pareto_means_each_point_over_seeds_and_marks_each_front(tmp_path: Path,
     monkeypatch.setattr(plt, "close", figures.append)  # keep the figure to read what was drawn
     png = run_pareto(env="Rooms2x2-v0", epsilon=0.25, lambdas=(0.5, 1.0), seeds=2, out=tmp_path, log=lambda _: None)
     assert png.exists()
+    report = (tmp_path / "pareto_Rooms2x2-v0_eps0.25.md").read_text().splitlines()
+    assert report[-3].endswith("on the means: blind points no x=position point dominates: none.")
+    assert report[-1].endswith("by the x=position means: not met.")  # -26 at 0.1 and -15 at 0.2
     (ax,) = figures[0].axes
     # each run faint beside the means, in its setting's colour: blind's four, position's four
     drawn = [sorted(map(tuple, c.get_offsets().tolist())) for c in ax.collections]
