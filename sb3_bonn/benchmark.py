@@ -219,23 +219,32 @@ def check_specs(specs: Iterable[RunSpec], hyperparams: str | None = None) -> Non
         model.env.close()
 
 
-def time_left(walls: Sequence[float], ages: Sequence[float], queued: int, workers: int) -> float:
+def time_left(going: Sequence[tuple[float, float]], queued: Sequence[float], workers: int) -> float:
     """
-    The wall time a sweep has left if every run to go takes the finished runs' mean: each run still
-    going has that mean less its age left, and each queued run takes the first worker to free up.
+    The wall time a sweep has left if every run to go takes its expected time: each run still
+    going has its expected time less its age left, and each queued run, in order, takes the first
+    worker to free up.
 
-    :param walls: the wall times of the runs finished so far (at least one).
-    :param ages: how long each run still going has been going.
-    :param queued: the runs not started yet.
+    :param going: ``(expected wall time, age)`` of each run still going.
+    :param queued: the expected wall time of each run not started yet, in the order they start.
     :param workers: the parallel processes.
     :return: seconds until the last run ends.
     """
-    mean = sum(walls) / len(walls)
-    free = [max(0.0, mean - age) for age in ages] + [0.0] * max(0, workers - len(ages))
+    free = [max(0.0, expected - age) for expected, age in going] + [0.0] * max(0, workers - len(going))
     heapq.heapify(free)
-    for _ in range(queued):
-        heapq.heapreplace(free, free[0] + mean)
+    for expected in queued:
+        heapq.heapreplace(free, free[0] + expected)
     return max(free, default=0.0)
+
+
+def run_kind(key: str) -> str:
+    """
+    A run's key without its seed and its control gate's rate (each control seed has its own):
+    the seeds of one setting, whose wall times are alike.
+
+    :param key: :attr:`RunSpec.key`.
+    """
+    return json.dumps({k: v for k, v in json.loads(key).items() if k not in ("seed", "gate_rate")}, sort_keys=True)
 
 
 def run_sweep(
@@ -270,7 +279,8 @@ def run_sweep(
         raise ValueError(f"workers must be >= 1, got {workers}")
     results = Path(results)
     specs = [with_settings(s, hyperparams) for s in specs]
-    done = {r["key"] for r in read_results(results)}
+    rows = read_results(results)
+    done = {r["key"] for r in rows}
     todo = [s for s in dict.fromkeys(specs) if s.key not in done]
     total = len(set(specs))
     workers = workers or os.cpu_count() or 1
@@ -280,6 +290,16 @@ def run_sweep(
     results.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     walls: list[float] = []  # of the runs finished so far
+    # A run is expected to take its kind's mean wall time, the file's earlier runs counted (a
+    # resumed sweep knows its BONN runs' length before its first BONN run ends), else the mean of all.
+    kind_walls: dict[str, list[float]] = {}
+    for r in rows:
+        kind_walls.setdefault(run_kind(r["key"]), []).append(float(r["wall_s"]))
+
+    def expected(spec: RunSpec) -> float:
+        known = kind_walls.get(run_kind(spec.key)) or [w for ws in kind_walls.values() for w in ws]
+        return sum(known) / len(known)
+
     failed: list[str] = []
     if todo:
         context = multiprocessing.get_context("spawn")
@@ -304,12 +324,14 @@ def run_sweep(
                         continue
                     _append(results, row)
                     walls.append(float(row["wall_s"]))
+                    kind_walls.setdefault(run_kind(spec.key), []).append(float(row["wall_s"]))
                     now = time.perf_counter()
                     elapsed = now - start
                     # From the runs' own times, not the sweep's: after a restart the first run to
                     # end is one of several going, and elapsed / finished would count it alone.
-                    going = [now - t for t in began.values()]  # the finished ones were popped
-                    left = time_left(walls, going, len(pending) - len(going), workers)
+                    going = [(expected(pending[f]), now - t) for f, t in began.items()]  # the finished ones were popped
+                    queued = [expected(s) for f, s in pending.items() if f not in began]
+                    left = time_left(going, queued, workers)
                     log(
                         f"[{total - len(todo) + len(walls)}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
                         f"lambda={spec.acquisition_cost} seed={spec.seed}: reward {row['reward_mean']:.1f}, "

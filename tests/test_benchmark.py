@@ -1,4 +1,5 @@
 import csv
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,7 @@ from sb3_bonn.benchmark import (
     pareto_front,
     pareto_report,
     read_results,
+    run_kind,
     run_pareto,
     run_sweep,
     table1_report,
@@ -181,14 +183,41 @@ def test_the_time_left_is_read_from_the_runs_own_times(tmp_path: Path) -> None:
 
 
 def test_the_time_left_takes_off_what_the_runs_going_have_done() -> None:
-    # Mean 100 s: the run going for 90 s has 10 s left, then the queued run follows it on its worker.
-    assert time_left([100.0], [90.0, 0.0], queued=1, workers=2) == pytest.approx(110)
-    assert time_left([100.0], [90.0, 0.0], queued=0, workers=2) == pytest.approx(100)
-    # The last run, going for 70 s of the mean's 100: 30 s, not the 100 counted for it before.
-    assert time_left([80.0, 120.0], [70.0], queued=0, workers=2) == pytest.approx(30)
+    # 100 s runs: the run going for 90 s has 10 s left, then the queued run follows it on its worker.
+    assert time_left([(100.0, 90.0), (100.0, 0.0)], [100.0], workers=2) == pytest.approx(110)
+    assert time_left([(100.0, 90.0), (100.0, 0.0)], [], workers=2) == pytest.approx(100)
+    # The last run, going for 70 s of its expected 100: 30 s, not the 100 counted for it before.
+    assert time_left([(100.0, 70.0)], [], workers=2) == pytest.approx(30)
     # A free worker takes a queued run at once; an overdue run counts as about to end.
-    assert time_left([100.0], [], queued=3, workers=2) == pytest.approx(200)
-    assert time_left([100.0], [150.0], queued=0, workers=1) == 0
+    assert time_left([], [100.0, 100.0, 100.0], workers=2) == pytest.approx(200)
+    assert time_left([(100.0, 150.0)], [], workers=1) == 0
+    # Each run its own length: the long queued run goes to the worker that frees up first (at 10 s).
+    assert time_left([(100.0, 90.0), (50.0, 0.0)], [1000.0, 10.0], workers=2) == pytest.approx(1010)
+
+
+def kind_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
+    """:func:`instant_run` reporting 10,000 s for a BONN run and 100 s for the others."""
+    return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0 if spec.algo == "bonn" else 100.0}
+
+
+def test_a_runs_kind_leaves_out_its_seed_and_its_control_rate_only() -> None:
+    coin = RunSpec("CartPole-v0", "bonn", 0, 0.5, gate="coin", gate_rate=0.23)
+    assert run_kind(coin.key) == run_kind(dataclasses.replace(coin, seed=3, gate_rate=0.25).key)
+    for other in (dict(gate="periodic"), dict(acquisition_cost=1.0), dict(epsilon=0.25)):
+        assert run_kind(coin.key) != run_kind(dataclasses.replace(coin, **other).key)
+
+
+def test_a_resumed_sweep_expects_each_run_to_take_what_its_kind_took(tmp_path: Path) -> None:
+    def specs(seed: int) -> list[RunSpec]:
+        return [RunSpec("CartPole-v0", "rpg", seed, timesteps=200), RunSpec("CartPole-v0", "bonn", seed, 0.5, timesteps=200)]
+
+    run_sweep(specs(0), tmp_path / "runs.csv", workers=1, log=lambda _: None, runner=kind_run)
+    logs: list[str] = []
+    run_sweep(specs(0) + specs(1), tmp_path / "runs.csv", workers=1, log=logs.append, runner=kind_run)
+    left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
+    # After seed 1's R-PG run, its BONN run is expected to take seed 0's 10,000 s (the mean of the
+    # runs finished, 100 s, would have said 100 s); then nothing is left.
+    assert left == pytest.approx([10_000, 0], abs=60)
 
 
 def test_a_changed_hyperparameter_file_does_not_match_older_runs(tmp_path: Path) -> None:
