@@ -840,7 +840,10 @@ def run_pareto(
     for setting, pts in points.items():
         front = pareto_front((o, r) for _, o, r in pts)
         (line,) = ax.plot([o for o, _ in front], [r for _, r in front], marker="o", label=f"BONN, {setting} (means)")
-        ax.scatter([o for o, _ in runs[setting]], [r for _, r in runs[setting]], s=12, alpha=0.4, color=line.get_color())
+        colour = line.get_color()
+        # The means off the front, hollow; each run's own point, faint.
+        ax.plot([o for _, o, _ in pts], [r for _, _, r in pts], linestyle="none", marker="o", mfc="none", color=colour)
+        ax.scatter([o for o, _ in runs[setting]], [r for _, r in runs[setting]], s=12, alpha=0.4, color=colour)
     if rpg:
         ax.axhline(sum(rpg) / len(rpg), color="grey", linestyle="--", label="R-PG (obs = 1)")
     if limit is not None:

@@ -389,7 +389,12 @@ def test_pareto_means_each_point_over_seeds_and_marks_each_front(tmp_path: Path,
                      [(0.1, -27.0), (0.1, -25.0), (0.2, -15.0), (0.2, -15.0)]]  # fmt: skip
     from matplotlib.colors import to_rgb
 
-    assert [tuple(c.get_facecolor()[0][:3]) for c in ax.collections] == [to_rgb(line.get_color()) for line in ax.lines[:2]]
+    fronts = [line for line in ax.lines if line.get_label().startswith("BONN")]
+    assert [tuple(c.get_facecolor()[0][:3]) for c in ax.collections] == [to_rgb(line.get_color()) for line in fronts]
+    # Every mean is drawn, on the front or off it: blind's lambda 1 point (0.5, -30) is dominated.
+    assert [list(map(tuple, line.get_xydata().tolist())) for line in fronts] == [[(0.4, -21.0)], [(0.1, -26.0), (0.2, -15.0)]]
+    means = [sorted(map(tuple, line.get_xydata().tolist())) for line in ax.lines if line.get_linestyle() == "None"]
+    assert means == [[(0.4, -21.0), (0.5, -30.0)], [(0.1, -26.0), (0.2, -15.0)]]
     with (tmp_path / "pareto_Rooms2x2-v0_eps0.25_front.csv").open() as f:
         front = [(r["setting"], r["lambda"], float(r["obs_fraction"]), float(r["reward_mean"]), r["on_front"])
                  for r in csv.DictReader(f)]  # fmt: skip
