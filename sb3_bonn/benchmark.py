@@ -289,7 +289,7 @@ def run_sweep(
     check_specs(todo, hyperparams)
     results.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    walls: list[float] = []  # of the runs finished so far
+    finished = 0  # runs of this sweep
     # A run is expected to take its kind's mean wall time, the file's earlier runs counted (a
     # resumed sweep knows its BONN runs' length before its first BONN run ends), else the mean of all.
     kind_walls: dict[str, list[float]] = {}
@@ -323,7 +323,7 @@ def run_sweep(
                         log(f"FAILED {spec.env} eps={spec.epsilon} {spec.label} seed={spec.seed}: {error!r}")
                         continue
                     _append(results, row)
-                    walls.append(float(row["wall_s"]))
+                    finished += 1
                     kind_walls.setdefault(run_kind(spec.key), []).append(float(row["wall_s"]))
                     now = time.perf_counter()
                     elapsed = now - start
@@ -333,7 +333,7 @@ def run_sweep(
                     queued = [expected(s) for f, s in pending.items() if f not in began]
                     left = time_left(going, queued, workers)
                     log(
-                        f"[{total - len(todo) + len(walls)}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
+                        f"[{total - len(todo) + finished}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
                         f"lambda={spec.acquisition_cost} seed={spec.seed}: reward {row['reward_mean']:.1f}, "
                         f"obs {row['obs_fraction']:.3f} ({row['wall_s']:.0f} s); {elapsed:.0f} s elapsed, ~{left:.0f} s left"
                     )
@@ -677,14 +677,19 @@ def undominated(points: Iterable[tuple[float, float]], by: Sequence[tuple[float,
     return [(o, r) for o, r in points if not any(bo <= o and br >= r for bo, br in by)]
 
 
-def _mean_point(rs: Sequence[dict[str, str]]) -> tuple[float, float]:
-    """The runs' mean ``(obs_fraction, reward)``: one point of a front."""
-    return sum(float(r["obs_fraction"]) for r in rs) / len(rs), sum(float(r["reward_mean"]) for r in rs) / len(rs)
-
-
 def _setting(split: str) -> str:
     """A results row's ``low_level`` as the name of its setting: ``blind`` or ``x=<keys>``."""
     return "blind" if not split else "x=" + split.replace(" ", "+")
+
+
+def _mean_points(rows: Iterable[dict[str, str]]) -> dict[str, dict[float, tuple[float, float]]]:
+    """The BONN rows' mean ``(obs_fraction, reward)`` for each setting and lambda: the points of the fronts."""
+    points: dict[str, dict[float, tuple[float, float]]] = {}
+    for (algo, split, cost), rs in group(rows, "algo", "low_level", "lambda").items():
+        if algo == "bonn":
+            obs, reward = (sum(float(r[k]) for r in rs) / len(rs) for k in ("obs_fraction", "reward_mean"))
+            points.setdefault(_setting(split), {})[float(cost)] = (obs, reward)
+    return points
 
 
 def pareto_report(rows: Sequence[dict[str, str]], env: str, epsilon: float) -> str:
@@ -729,21 +734,20 @@ def pareto_report(rows: Sequence[dict[str, str]], env: str, epsilon: float) -> s
     if limit is not None:
         lines.append(f"| current-room limit (obs 1) | {limit:.2f} |" + " |" * (len(settings) - 1))
     lines.append("")
-    seeds = sorted({r["seed"] for r in bonn}, key=int)
     paper = PAPER_PARETO.get((env, epsilon))
+    means = _mean_points(bonn)
+    by_seed = sorted(group(bonn, "seed").items(), key=lambda item: int(item[0][0]))
+
+    def blind_left(points: dict[str, dict[float, tuple[float, float]]], other: str) -> str:
+        left = [(c, *p) for c, p in points["blind"].items() if undominated([p], list(points[other].values()))]
+        return ", ".join(shown(*x) for x in left) if left else "none"
+
     for other in (s for s in settings if s != "blind"):
-        means = {s: {c: _mean_point(runs[(s, c)]) for c in costs if (s, c) in runs} for s in ("blind", other)}
-        left = [(c, *p) for c, p in means["blind"].items() if p in undominated([p], list(means[other].values()))]
-        lines.append(f"- {other} against blind, on the means: blind points no {other} point dominates: "
-                     + (", ".join(shown(*x) for x in left) if left else "none") + ".")  # fmt: skip
-        per_seed = []
-        for seed in seeds:
-            mine = {s: {c: _mean_point([r for r in runs.get((s, c), []) if r["seed"] == seed]) for c in costs
-                        if any(r["seed"] == seed for r in runs.get((s, c), []))} for s in ("blind", other)}  # fmt: skip
-            if not mine["blind"] or not mine[other]:
-                continue
-            kept = [(c, *p) for c, p in mine["blind"].items() if p in undominated([p], list(mine[other].values()))]
-            per_seed.append(f"seed {seed}: " + (", ".join(shown(*x) for x in kept) if kept else "none"))
+        lines.append(
+            f"- {other} against blind, on the means: blind points no {other} point dominates: {blind_left(means, other)}."
+        )
+        per_seed = [f"seed {seed}: {blind_left(pts, other)}" for (seed,), rs in by_seed
+                    if "blind" in (pts := _mean_points(rs)) and other in pts]  # fmt: skip
         lines.append(
             f"- The same seed by seed (each seed's blind runs against its {other} runs): " + "; ".join(per_seed) + "."
         )
@@ -812,22 +816,17 @@ def run_pareto(
     out = Path(out)
     stem = f"pareto_{env}_eps{epsilon}"
     rows = run_sweep(specs, out / f"{stem}_runs.csv", workers, tensorboard_log, log=log)
-    points: dict[str, list[tuple[float, float, float]]] = {}
+    points = _mean_points(rows)
     runs: dict[str, list[tuple[float, float]]] = {}  # each run's own point: a mean can sit where no policy did
-    for (algo, split, cost), rs in group(rows, "algo", "low_level", "lambda").items():
-        if algo != "bonn":
-            continue
-        setting = _setting(split)
-        runs.setdefault(setting, []).extend((float(r["obs_fraction"]), float(r["reward_mean"])) for r in rs)
-        obs, reward = _mean_point(rs)
-        points.setdefault(setting, []).append((float(cost), obs, reward))
+    for (split, _), rs in group((r for r in rows if r["algo"] == "bonn"), "low_level", "lambda").items():
+        runs.setdefault(_setting(split), []).extend((float(r["obs_fraction"]), float(r["reward_mean"])) for r in rs)
     rpg = [float(r["reward_mean"]) for r in rows if r["algo"] == "rpg"]
     front_csv = io.StringIO()
     writer = csv.writer(front_csv)
     writer.writerow(["setting", "lambda", "obs_fraction", "reward_mean", "on_front"])
     for setting, pts in points.items():
-        front = set(pareto_front((o, r) for _, o, r in pts))
-        for cost, o, r in sorted(pts):
+        front = set(pareto_front(pts.values()))
+        for cost, (o, r) in sorted(pts.items()):
             writer.writerow([setting, cost, o, r, (o, r) in front])
     if rpg:
         writer.writerow(["rpg", "", 1.0, sum(rpg) / len(rpg), ""])
@@ -838,11 +837,13 @@ def run_pareto(
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for setting, pts in points.items():
-        front = pareto_front((o, r) for _, o, r in pts)
+        front = pareto_front(pts.values())
         (line,) = ax.plot([o for o, _ in front], [r for _, r in front], marker="o", label=f"BONN, {setting} (means)")
         colour = line.get_color()
         # The means off the front, hollow; each run's own point, faint.
-        ax.plot([o for _, o, _ in pts], [r for _, _, r in pts], linestyle="none", marker="o", mfc="none", color=colour)
+        ax.plot(
+            [o for o, _ in pts.values()], [r for _, r in pts.values()], linestyle="none", marker="o", mfc="none", color=colour
+        )
         ax.scatter([o for o, _ in runs[setting]], [r for _, r in runs[setting]], s=12, alpha=0.4, color=colour)
     if rpg:
         ax.axhline(sum(rpg) / len(rpg), color="grey", linestyle="--", label="R-PG (obs = 1)")
