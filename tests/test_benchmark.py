@@ -1,5 +1,6 @@
 import csv
 import dataclasses
+import time
 from pathlib import Path
 
 import pytest
@@ -196,7 +197,10 @@ def test_the_time_left_takes_off_what_the_runs_going_have_done() -> None:
 
 
 def kind_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
-    """:func:`instant_run` reporting 10,000 s for a BONN run and 100 s for the others."""
+    """:func:`instant_run` reporting 10,000 s for a BONN run and 100 s for the others; the BONN run
+    lasts two seconds, so that the run before it is seen to end alone."""
+    if spec.algo == "bonn":
+        time.sleep(2.0)
     return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0 if spec.algo == "bonn" else 100.0}
 
 
