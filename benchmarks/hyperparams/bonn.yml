@@ -39,6 +39,11 @@ CartPole-v0:
     # At lambda 1 and epsilon 0.25 the same 8 M steps (lambda at 1 by the same 2.25 M) gave 168.2
     # at 18% on the 5 seeds against the 4.5 M steps' 166.3 at 18%, the deterministic policy 170.6
     # against 172.3: no gain for 1.8 times the steps, so the 4.5 M steps stay (benchmarks/README.md).
+    # At lambda 1 and epsilon 0.25 the actor runs open-loop between looks, and a state of 5 left the
+    # row at 166.3 at 18%; a state of 10 gave 170.2 at 19% on the 5 seeds in tuning runs
+    # (benchmarks/README.md).
+    - when: {acquisition_cost: 1.0, epsilon: 0.25}
+      policy_kwargs: "dict(n_gru=10)"
 
 # Lambda held at 0 for the first 5 M steps (the task is learned with y free), raised over the
 # next 7 M, then 18 M steps at lambda 1, over which the learning rate decays to 0. The 5 seeds:
