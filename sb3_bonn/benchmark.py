@@ -313,9 +313,12 @@ def run_sweep(
                 for future in list(pending)[:workers]:
                     began.setdefault(future, time.perf_counter())
                 complete, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in complete:
-                    spec = pending.pop(future)
+                # Every run that ended is taken off before any is logged: the time left after the
+                # first of several ending together must not count the others as still going.
+                ended = [(future, pending.pop(future)) for future in complete]
+                for future, _ in ended:
                     began.pop(future, None)  # runs shorter than a turn of this loop were never seen going
+                for future, spec in ended:
                     try:
                         row = future.result()
                     except Exception as error:  # the other runs go on; this one is reported at the end
@@ -329,7 +332,7 @@ def run_sweep(
                     elapsed = now - start
                     # From the runs' own times, not the sweep's: after a restart the first run to
                     # end is one of several going, and elapsed / finished would count it alone.
-                    going = [(expected(pending[f]), now - t) for f, t in began.items()]  # the finished ones were popped
+                    going = [(expected(pending[f]), now - t) for f, t in began.items()]
                     queued = [expected(s) for f, s in pending.items() if f not in began]
                     left = time_left(going, queued, workers)
                     log(

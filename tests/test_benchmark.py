@@ -183,6 +183,21 @@ def test_the_time_left_is_read_from_the_runs_own_times(tmp_path: Path) -> None:
     assert left[1:] == pytest.approx([10_000, 10_000, 0], abs=60)
 
 
+def test_runs_ending_together_are_not_counted_as_going(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import concurrent.futures
+
+    import sb3_bonn.benchmark as benchmark
+
+    # The sweep is made to see both runs end in one wait: after the first is logged, nothing is
+    # going and nothing queued, so nothing is left (counting the other as going said ~10,000 s).
+    monkeypatch.setattr(benchmark, "wait", lambda fs, return_when: concurrent.futures.wait(fs))
+    specs = [RunSpec("CartPole-v1", "rpg", seed, timesteps=200) for seed in range(2)]
+    logs: list[str] = []
+    run_sweep(specs, tmp_path / "runs.csv", workers=2, log=logs.append, runner=long_run)
+    left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
+    assert left == [0, 0]
+
+
 def test_the_time_left_takes_off_what_the_runs_going_have_done() -> None:
     # 100 s runs: the run going for 90 s has 10 s left, then the queued run follows it on its worker.
     assert time_left([(100.0, 90.0), (100.0, 0.0)], [100.0], workers=2) == pytest.approx(110)
