@@ -40,7 +40,8 @@ CartPole-v0:
     # at 18% on the 5 seeds against the 4.5 M steps' 166.3 at 18%, the deterministic policy 170.6
     # against 172.3: no gain for 1.8 times the steps, so the 4.5 M steps stay (benchmarks/README.md).
     # At lambda 1 and epsilon 0.25 the actor runs open-loop between looks, and a state of 5 left the
-    # row at 166.3 at 18%; a state of 10 gave 170.2 at 19% on the 5 seeds in tuning runs
+    # row at 166.3 at 18%; a state of 10 gave 170.2 at 19% on the 5 seeds in tuning runs and 168.9
+    # at 19% in the Table 1 sweep, where the fixed period with the same state reached 169.2
     # (benchmarks/README.md).
     - when: {acquisition_cost: 1.0, epsilon: 0.25}
       policy_kwargs: "dict(n_gru=10)"
