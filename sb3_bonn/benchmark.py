@@ -821,8 +821,8 @@ def run_pareto(
     rows = run_sweep(specs, out / f"{stem}_runs.csv", workers, tensorboard_log, log=log)
     points = _mean_points(rows)
     runs: dict[str, list[tuple[float, float]]] = {}  # each run's own point: a mean can sit where no policy did
-    for (split, _), rs in group((r for r in rows if r["algo"] == "bonn"), "low_level", "lambda").items():
-        runs.setdefault(_setting(split), []).extend((float(r["obs_fraction"]), float(r["reward_mean"])) for r in rs)
+    for (split,), rs in group((r for r in rows if r["algo"] == "bonn"), "low_level").items():
+        runs[_setting(split)] = [(float(r["obs_fraction"]), float(r["reward_mean"])) for r in rs]
     rpg = [float(r["reward_mean"]) for r in rows if r["algo"] == "rpg"]
     front_csv = io.StringIO()
     writer = csv.writer(front_csv)
