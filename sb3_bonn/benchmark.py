@@ -292,12 +292,16 @@ def run_sweep(
     finished = 0  # runs of this sweep
     # A run is expected to take its kind's mean wall time, the file's earlier runs counted (a
     # resumed sweep knows its BONN runs' length before its first BONN run ends), else the mean of all.
+    # Walls compare only on one machine: another machine's runs count only for a kind with none here.
+    here = machine_description()
     kind_walls: dict[str, list[float]] = {}
+    elsewhere: dict[str, list[float]] = {}
     for r in rows:
-        kind_walls.setdefault(run_kind(r["key"]), []).append(float(r["wall_s"]))
+        (kind_walls if r["machine"] == here else elsewhere).setdefault(run_kind(r["key"]), []).append(float(r["wall_s"]))
 
     def expected(spec: RunSpec) -> float:
-        known = kind_walls.get(run_kind(spec.key)) or [w for ws in kind_walls.values() for w in ws]
+        kind = run_kind(spec.key)
+        known = kind_walls.get(kind) or elsewhere.get(kind) or [w for ws in (kind_walls | elsewhere).values() for w in ws]
         return sum(known) / len(known)
 
     failed: list[str] = []

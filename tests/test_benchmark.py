@@ -219,6 +219,23 @@ def kind_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None
     return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0 if spec.algo == "bonn" else 100.0}
 
 
+def test_a_resumed_sweep_expects_this_machines_walls_before_anothers(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sb3_bonn.benchmark as benchmark
+
+    monkeypatch.setattr(benchmark, "machine_description", lambda: "cpu A")
+    results = tmp_path / "runs.csv"
+    # The file holds the kind's runs from this machine (100 s) and from a slower one (10,000 s).
+    for seed, machine, wall in ((0, "cpu A", 100.0), (1, "cpu B", 10_000.0)):
+        spec = benchmark.with_settings(RunSpec("CartPole-v0", "rpg", seed, timesteps=200))
+        benchmark._append(results, {**instant_run(spec, None, None), "wall_s": wall, "machine": machine})
+    logs: list[str] = []
+    specs = [RunSpec("CartPole-v0", "rpg", seed, timesteps=200) for seed in (2, 3)]
+    run_sweep(specs, results, workers=1, log=logs.append, runner=kind_run)
+    left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
+    # Seed 3 is expected to take this machine's 100 s, not the 3,400 s of every machine's runs pooled.
+    assert left == pytest.approx([100, 0], abs=60)
+
+
 def test_a_runs_kind_leaves_out_its_seed_and_its_control_rate_only() -> None:
     coin = RunSpec("CartPole-v0", "bonn", 0, 0.5, gate="coin", gate_rate=0.23)
     assert run_kind(coin.key) == run_kind(dataclasses.replace(coin, seed=3, gate_rate=0.25).key)
