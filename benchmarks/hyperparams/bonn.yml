@@ -45,14 +45,10 @@ CartPole-v0:
     # (benchmarks/README.md).
     - when: {acquisition_cost: 1.0, epsilon: 0.25}
       policy_kwargs: "dict(n_gru=10)"
-    # At lambda 0.5 and epsilon 0.25 the state of 5 left the row at 180.5 at 23%, behind the
-    # fixed period (181.7). A state of 10 gave 186-191 on seeds 0, 2 and 3 in tuning runs, but seed
-    # 4's gate shut in the first 1 M steps; lambda warmed up over the first half saved seed 4 and
-    # cost seed 2 12 points, over the first quarter it gave 187.0 and 184.8 on seeds 2 and 4
+    # At lambda 0.5 and epsilon 0.25 a state of 10 with lambda warmed up over the first quarter
+    # gave 184.8-191.0 on 4 seeds in tuning runs, but 180.1 at 25% on the 5 seeds of the Table 1
+    # sweep, against the state of 5's 180.5 at 23%: no gain, so the state of 5 stays
     # (benchmarks/README.md).
-    - when: {acquisition_cost: 0.5, epsilon: 0.25}
-      policy_kwargs: "dict(n_gru=10)"
-      cost_warmup: 0.25
 
 # Lambda held at 0 for the first 5 M steps (the task is learned with y free), raised over the
 # next 7 M, then 18 M steps at lambda 1, over which the learning rate decays to 0. The 5 seeds:
