@@ -224,16 +224,17 @@ def test_a_resumed_sweep_expects_this_machines_walls_before_anothers(tmp_path: P
 
     monkeypatch.setattr(benchmark, "machine_description", lambda: "cpu A")
     results = tmp_path / "runs.csv"
-    # The file holds the kind's runs from this machine (100 s) and from a slower one (10,000 s).
-    for seed, machine, wall in ((0, "cpu A", 100.0), (1, "cpu B", 10_000.0)):
-        spec = benchmark.with_settings(RunSpec("CartPole-v0", "rpg", seed, timesteps=200))
+    # The file holds BONN runs from this machine (10,000 s) and from a faster one (100 s).
+    for seed, machine, wall in ((0, "cpu A", 10_000.0), (1, "cpu B", 100.0)):
+        spec = benchmark.with_settings(RunSpec("CartPole-v0", "bonn", seed, 0.5, timesteps=200))
         benchmark._append(results, {**instant_run(spec, None, None), "wall_s": wall, "machine": machine})
     logs: list[str] = []
-    specs = [RunSpec("CartPole-v0", "rpg", seed, timesteps=200) for seed in (2, 3)]
+    specs = [RunSpec("CartPole-v0", "rpg", 2, timesteps=200), RunSpec("CartPole-v0", "bonn", 2, 0.5, timesteps=200)]
     run_sweep(specs, results, workers=1, log=logs.append, runner=kind_run)
     left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
-    # Seed 3 is expected to take this machine's 100 s, not the 3,400 s of every machine's runs pooled.
-    assert left == pytest.approx([100, 0], abs=60)
+    # After the R-PG run, the BONN run is expected to take this machine's 10,000 s, not the 5,050 s
+    # of both machines' runs pooled.
+    assert left == pytest.approx([10_000, 0], abs=60)
 
 
 def test_a_runs_kind_leaves_out_its_seed_and_its_control_rate_only() -> None:
