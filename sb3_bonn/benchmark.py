@@ -301,7 +301,9 @@ def run_sweep(
 
     def expected(spec: RunSpec) -> float:
         kind = run_kind(spec.key)
-        known = kind_walls.get(kind) or elsewhere.get(kind) or [w for ws in (kind_walls | elsewhere).values() for w in ws]
+        # Every wall of both machines (a union of the two dicts would drop one side of a kind on both).
+        every = [w for walls in (kind_walls, elsewhere) for ws in walls.values() for w in ws]
+        known = kind_walls.get(kind) or elsewhere.get(kind) or every
         return sum(known) / len(known)
 
     failed: list[str] = []
