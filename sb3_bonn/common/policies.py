@@ -206,7 +206,7 @@ class EpisodicRecurrentPolicy(BasePolicy):
         obs_tensor, vectorized_env = self.obs_to_tensor(observation)
         first = next(iter(obs_tensor.values())) if isinstance(obs_tensor, dict) else obs_tensor
         n_envs = first.shape[0]
-        with th.no_grad():
+        with th.inference_mode():
             if state is None:
                 states = self.initial_state(n_envs)
             else:
