@@ -50,14 +50,15 @@ Rooms2x2-v0:
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=32, n_gru=32)"
 
-# Measured on seed 0 (benchmarks/README.md): 189.8 on 100 episodes after 4 M steps (paper
-# 227.3); a rate decaying from 0.005 over 8 M steps gave 115.9.
+# Measured on seed 0 (benchmarks/README.md): 276.0 on 100 episodes after 12 M steps (paper
+# 227.3). A rate of 0.003 on a state of 32 gave 189.8 after 4 M steps and collapsed now and then
+# (to -62 at 8 M steps with an entropy bonus); the smaller rate on a state of 64 climbs steadily.
 LunarLander-v3:
-  n_timesteps: !!float 4e6
+  n_timesteps: !!float 1.2e7
   policy: 'GruPolicy'
   n_envs: 8
   n_episodes: 32
-  learning_rate: 0.003
+  learning_rate: 0.001
   gamma: 0.99
   baseline: 'moving_average'
-  policy_kwargs: "dict(n_repr=32, n_gru=32)"
+  policy_kwargs: "dict(n_repr=64, n_gru=64)"
