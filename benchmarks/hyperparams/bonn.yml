@@ -136,3 +136,9 @@ LunarLander-v3:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=5, n_y=32, n_gru=32, option_model='linear')"
+  variants:
+    # At lambda 5 the 8 M steps hovered (112.2 at 3.5% obs, seed 0; paper 210.5 at 6%); 12 M steps
+    # with lambda warmed up over the first three quarters land: 258.4 at 5.5% (seed 0).
+    - when: {acquisition_cost: 5.0}
+      n_timesteps: !!float 1.2e7
+      cost_warmup: 0.75
