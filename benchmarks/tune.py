@@ -2,7 +2,8 @@
 
 Prints the training statistics every ``--every`` steps and a final evaluation on 100
 stochastic episodes (evaluation seed 123), the way the tuning runs of benchmarks/README.md
-were measured.
+were measured; ``--eval-episodes`` takes more, to tell apart settings closer than 100 episodes'
+standard error (Table 1 keeps the authors' 100).
 
     python benchmarks/tune.py --algo bonn --env CartPole-v0 --seed 0 --timesteps 3000000 \\
         --set learning_rate=lin_0.03 gamma=0.98 "policy_kwargs=dict(option_model='gru')"
@@ -60,6 +61,7 @@ def main() -> None:
     parser.add_argument("--low-level", nargs="+")
     parser.add_argument("--n-envs", type=count(1), help="parallel environments (default: the file's n_envs)")
     parser.add_argument("--every", type=step_count, default=100_000)
+    parser.add_argument("--eval-episodes", type=count(1), default=100, help="episodes of the final evaluation")
     parser.add_argument("--save", help="where to save the trained model (.zip), for `sb3-bonn analyze`")
     add_settings_flag(parser)
     args = parser.parse_args()
@@ -76,8 +78,9 @@ def main() -> None:
     )  # fmt: skip
     if args.save:
         model.save(args.save)
-    result = evaluate(model, make_env_source(args.env, args.epsilon), n_eval_episodes=100, seed=123)
-    print(f"EVAL after {time.perf_counter() - start:.0f} s: {json.dumps(result)}", flush=True)
+    result = evaluate(model, make_env_source(args.env, args.epsilon), n_eval_episodes=args.eval_episodes, seed=123)
+    wall = time.perf_counter() - start
+    print(f"EVAL after {wall:.0f} s on {args.eval_episodes} episodes: {json.dumps(result)}", flush=True)
 
 
 if __name__ == "__main__":
