@@ -123,10 +123,11 @@ OracleMaze-v0:
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=10, n_y=None, n_gru=5, option_model='gru')"
 
-# Measured on seed 0, lambda 0.5, blind (benchmarks/README.md): 251.8 at 22% obs after 8 M steps
-# (paper: 221.2 at 16%). The feed-forward option model, as the paper uses here.
+# Measured on seed 0, lambda 0.5, blind (benchmarks/README.md): 266.3 at 14.7% obs after 12 M
+# steps (paper: 221.2 at 16%; 8 M steps gave 251.8 at 22%). The feed-forward option model, as the
+# paper uses here.
 LunarLander-v3:
-  n_timesteps: !!float 8e6
+  n_timesteps: !!float 1.2e7
   policy: 'BonnPolicy'
   n_envs: 8
   acquisition_cost: 0.5
@@ -140,5 +141,4 @@ LunarLander-v3:
     # At lambda 5 the 8 M steps hovered (112.2 at 3.5% obs, seed 0; paper 210.5 at 6%); 12 M steps
     # with lambda warmed up over the first three quarters land: 258.4 at 5.5% (seed 0).
     - when: {acquisition_cost: 5.0}
-      n_timesteps: !!float 1.2e7
       cost_warmup: 0.75
