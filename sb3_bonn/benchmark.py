@@ -301,9 +301,9 @@ def run_sweep(
 
     def expected(spec: RunSpec) -> float:
         kind = run_kind(spec.key)
-        # Every wall of both machines (a union of the two dicts would drop one side of a kind on both).
-        every = [w for walls in (kind_walls, elsewhere) for ws in walls.values() for w in ws]
-        known = kind_walls.get(kind) or elsewhere.get(kind) or every
+        known = kind_walls.get(kind) or elsewhere.get(kind)
+        if not known:  # every wall of both machines (a union of the dicts would drop one side of a kind on both)
+            known = [w for walls in (kind_walls, elsewhere) for ws in walls.values() for w in ws]
         return sum(known) / len(known)
 
     failed: list[str] = []

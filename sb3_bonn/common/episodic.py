@@ -449,8 +449,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
                     recording[idx] = n_started < n_rollout_steps
                     n_started += int(recording[idx])
             if dones.any():
-                with th.inference_mode():
-                    state = self.policy.reset_state(state, th.as_tensor(dones, device=self.device))
+                state = self.policy.reset_state(state, th.as_tensor(dones, device=self.device))
             obs = new_obs
         self._last_obs = obs  # type: ignore[assignment]
         self._last_episode_starts = np.ones(n_envs, dtype=bool)
