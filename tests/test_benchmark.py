@@ -1,6 +1,8 @@
+import concurrent.futures
 import csv
 import dataclasses
-import time
+from collections.abc import Iterable
+from concurrent.futures import Future
 from pathlib import Path
 
 import pytest
@@ -171,21 +173,32 @@ def long_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None
     return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0}
 
 
+@pytest.fixture
+def one_at_a_time(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The sweep sees its runs end one at a time, in the order they were submitted: instant runs may
+    otherwise end in any grouping, which changes the time left logged after each."""
+    import sb3_bonn.benchmark as benchmark
+
+    def first_submitted_only(fs: Iterable[Future], return_when: str) -> tuple[set[Future], set[Future]]:
+        first, *rest = fs
+        concurrent.futures.wait([first])
+        return {first}, set(rest)
+
+    monkeypatch.setattr(benchmark, "wait", first_submitted_only)
+
+
+@pytest.mark.usefixtures("one_at_a_time")
 def test_the_time_left_is_read_from_the_runs_own_times(tmp_path: Path) -> None:
     specs = [RunSpec("CartPole-v1", "rpg", seed, timesteps=200) for seed in range(4)]
     logs: list[str] = []
     run_sweep(specs, tmp_path / "runs.csv", workers=2, log=logs.append, runner=long_run)
-    # 3 runs to go on 2 workers: two more rounds, or one if the first two ended together; the sweep's
-    # own seconds would say ~0 s. The runs going are a few real seconds old, off their time left.
+    # After the first: one going, two queued on 2 workers, two more rounds; the sweep's own seconds
+    # would say ~0 s. The runs going are a few real seconds old, off their time left.
     left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
-    assert len(left) == 4
-    assert min(abs(left[0] - 20_000), abs(left[0] - 10_000)) < 60
-    assert left[1:] == pytest.approx([10_000, 10_000, 0], abs=60)
+    assert left == pytest.approx([20_000, 10_000, 10_000, 0], abs=60)
 
 
 def test_runs_ending_together_are_not_counted_as_going(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import concurrent.futures
-
     import sb3_bonn.benchmark as benchmark
 
     # The sweep is made to see both runs end in one wait: after the first is logged, nothing is
@@ -212,13 +225,11 @@ def test_the_time_left_takes_off_what_the_runs_going_have_done() -> None:
 
 
 def kind_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
-    """:func:`instant_run` reporting 10,000 s for a BONN run and 100 s for the others; the BONN run
-    lasts two seconds, so that the run before it is seen to end alone."""
-    if spec.algo == "bonn":
-        time.sleep(2.0)
+    """:func:`instant_run` reporting 10,000 s for a BONN run and 100 s for the others."""
     return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0 if spec.algo == "bonn" else 100.0}
 
 
+@pytest.mark.usefixtures("one_at_a_time")
 def test_a_resumed_sweep_expects_this_machines_walls_before_anothers(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import sb3_bonn.benchmark as benchmark
 
@@ -244,6 +255,7 @@ def test_a_runs_kind_leaves_out_its_seed_and_its_control_rate_only() -> None:
         assert run_kind(coin.key) != run_kind(dataclasses.replace(coin, **other).key)
 
 
+@pytest.mark.usefixtures("one_at_a_time")
 def test_a_resumed_sweep_expects_each_run_to_take_what_its_kind_took(tmp_path: Path) -> None:
     def specs(seed: int) -> list[RunSpec]:
         return [RunSpec("CartPole-v0", "rpg", seed, timesteps=200), RunSpec("CartPole-v0", "bonn", seed, 0.5, timesteps=200)]
