@@ -42,11 +42,9 @@ CartPole-v0:
     # At lambda 1 and epsilon 0.25 the actor runs open-loop between looks, and a state of 5 left the
     # row at 166.3 at 18%; a state of 10 gave 170.2 at 19% on the 5 seeds in tuning runs and 168.9
     # at 19% in the Table 1 sweep, where the fixed period with the same state reached 169.2
-    # (benchmarks/README.md). A bonus of 0.1 on the entropy of the acquisition decision alone
-    # gave 172.3 at 19% on the 5 seeds' tuning episodes against the 170.2 at 19% without.
+    # (benchmarks/README.md).
     - when: {acquisition_cost: 1.0, epsilon: 0.25}
       policy_kwargs: "dict(n_gru=10)"
-      gate_ent_coef: 0.1
     # At lambda 0.5 and epsilon 0.25 a state of 10 with lambda warmed up over the first quarter
     # gave 184.8-191.0 on 4 seeds in tuning runs, but 180.1 at 25% on the 5 seeds of the Table 1
     # sweep, against the state of 5's 180.5 at 23%: no gain, so the state of 5 stays
