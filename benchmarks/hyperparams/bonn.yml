@@ -42,7 +42,9 @@ CartPole-v0:
     # At lambda 1 and epsilon 0.25 the actor runs open-loop between looks, and a state of 5 left the
     # row at 166.3 at 18%; a state of 10 gave 170.2 at 19% on the 5 seeds in tuning runs and 168.9
     # at 19% in the Table 1 sweep, where the fixed period with the same state reached 169.2
-    # (benchmarks/README.md).
+    # (benchmarks/README.md). A bonus of 0.1 on the entropy of the acquisition decision alone
+    # (`gate_ent_coef`) gave 172.3 at 19% on the 5 seeds' tuning episodes, but 167.2 at 19% in the
+    # Table 1 sweep: not taken.
     - when: {acquisition_cost: 1.0, epsilon: 0.25}
       policy_kwargs: "dict(n_gru=10)"
     # At lambda 0.5 and epsilon 0.25 a state of 10 with lambda warmed up over the first quarter
