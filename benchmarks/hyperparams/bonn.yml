@@ -144,8 +144,8 @@ LunarLander-v3:
     # with lambda warmed up over the first three quarters land: 258.4 at 5.5% (seed 0).
     - when: {acquisition_cost: 5.0}
       cost_warmup: 0.75
-    # With action noise R-PG learned steadily only at a rate of 0.001 on a state of 64; the same
-    # on BONN's option model and actor (seed 0, 12 M steps) gave 118.5 at 9.3% obs at lambda 0.5
+    # R-PG learned steadily only at a rate of 0.001 on a state of 64 (rpg.yml); with action noise
+    # the same on BONN's option model and actor (seed 0, 12 M steps) gave 118.5 at 9.3% obs at lambda 0.5
     # (paper: 91.6 at 7%; the epsilon 0 settings 103.3 at 13.7% on 8 M steps) and 50.8 at 3.3% at
     # lambda 5 (paper: 90.4 at 4%; the epsilon 0 settings 32.3 at 5.5%): both rows' closest yet.
     - when: {epsilon: 0.25}
