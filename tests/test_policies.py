@@ -104,7 +104,7 @@ def one_step(policy: BonnPolicy, x: th.Tensor, y: th.Tensor, h_prev: th.Tensor, 
 
 @pytest.mark.parametrize("option_model", ["gru", "linear"])
 def test_an_acquisition_resets_the_actor_to_the_new_option(option_model: str) -> None:
-    # Section 3.1: on acquisition h_t = o_t, o_t = gru_opt([x_t, y_t], o_last) (or tanh(W [x_t, y_t])),
+    # Section 4.1: on acquisition h_t = o_t, o_t = gru_opt([x_t, y_t], o_last) (or tanh(W [x_t, y_t])),
     # whatever h_{t-1}; without one h_t = gru(x_t, h_{t-1}) and the option is kept.
     th.manual_seed(0)
     policy = BONN("BonnPolicy", "CartPole-v1", seed=0, policy_kwargs=dict(option_model=option_model)).policy

@@ -1,4 +1,4 @@
-"""BONN: the budgeted option network trained by the recurrent policy gradient (Section 3)."""
+"""BONN: the budgeted option network trained by the recurrent policy gradient (Section 4)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ DEFAULT_ACQUISITION_COST = 0.5
 
 class BONN(EpisodicPolicyGradient):
     """
-    Budgeted Option Neural Network (Section 3 of the paper): the episode-batch recurrent policy
+    Budgeted Option Neural Network (Section 4 of the paper): the episode-batch recurrent policy
     gradient of :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient` with the acquisition
     decision ``sigma_t`` as an internal action, trained on the budgeted reward
     ``r* = r - lambda * sigma`` (equations 3 and 4).

@@ -1,4 +1,4 @@
-"""The Budgeted Option Neural Network policy (Section 3.1 of the paper)."""
+"""The Budgeted Option Neural Network policy (Section 4.1 of the paper)."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ SURE = 50.0  # a logit whose Bernoulli is certain in float32, with finite log-pr
 
 class BonnPolicy(EpisodicRecurrentPolicy):
     """
-    BONN (Section 3.1, Algorithm 1), on the observations ``{"x", "y"}`` and the joint action
+    BONN (Section 4.1, Algorithm 1), on the observations ``{"x", "y"}`` and the joint action
     ``(sigma, a)`` of :class:`~sb3_bonn.AcquisitionWrapper`.
 
     With ``x_t`` and ``y_t`` standing for their representations ``relu(W_x x_t)`` and
@@ -69,7 +69,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     :param n_y: size of the representation of ``y`` (``N_y``); ``None``: ``y`` enters the option
         model as it is, with no representation (the maze of Section 5.5).
     :param n_gru: size of the actor's and the option model's states (``N_gru``).
-    :param option_model: ``"gru"`` (Section 3.1) or ``"linear"`` (Section 5.2).
+    :param option_model: ``"gru"`` (Section 4.1) or ``"linear"`` (Section 5.2).
     :param n_options: ``K`` for D-BONN (Section 4.3): the option model becomes a choice among
         ``K`` learned option embeddings (``option_model`` is then unused); ``None``: continuous
         options.

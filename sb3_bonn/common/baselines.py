@@ -1,4 +1,4 @@
-"""Returns and variance-reduction terms of the recurrent policy gradient (Sections 2.2 and 3.2)."""
+"""Returns and variance-reduction terms of the recurrent policy gradient (Sections 3.2 and 4.2)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 
 def discounted_returns(rewards: np.ndarray, mask: np.ndarray, gamma: float) -> np.ndarray:
     """
-    Discounted reward-to-go ``R_t = sum_{k >= t} gamma^(k - t) r_k`` of each episode (Section 2.2).
+    Discounted reward-to-go ``R_t = sum_{k >= t} gamma^(k - t) r_k`` of each episode (Section 3.2).
 
     Episodes are complete, so nothing is bootstrapped: the paper's objective is a
     finite-horizon return, and a time-limit truncation ends the sum like a termination.
@@ -29,7 +29,7 @@ def discounted_returns(rewards: np.ndarray, mask: np.ndarray, gamma: float) -> n
 
 class MovingAverageBaseline:
     """
-    The paper's variance-reduction term ``b_t`` (Section 2.2 and equation 4): one value per time
+    The paper's variance-reduction term ``b_t`` (Section 3.2 and equation 4): one value per time
     step, an exponential moving average of the return-to-go observed at that step.
 
     The authors' code updates it once per trajectory (rates 0.4 and 0.6), so that after a batch

@@ -1,4 +1,4 @@
-"""The episode-batch recurrent policy gradient shared by BONN and R-PG (Sections 2.2 and 3.2)."""
+"""The episode-batch recurrent policy gradient shared by BONN and R-PG (Sections 3.2 and 4.2)."""
 
 from __future__ import annotations
 
@@ -171,7 +171,7 @@ def vectorize(
 class EpisodicPolicyGradient(OnPolicyAlgorithm):
     """
     REINFORCE on batches of complete episodes with whole-episode backpropagation through time:
-    the recurrent policy gradient of Section 2.2 and the update rule of equation (4).
+    the recurrent policy gradient of Section 3.2 and the update rule of equation (4).
 
     Each update collects ``n_episodes`` complete episodes with the current parameters, computes
     the discounted return-to-go ``R_t`` of the environment's reward (for BONN the budgeted

@@ -1,4 +1,4 @@
-"""Gymnasium wrappers that set up the budgeted-observation problem of the paper (Section 3)."""
+"""Gymnasium wrappers that set up the budgeted-observation problem of the paper (Section 4)."""
 
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def _flattener(space: spaces.Space) -> Callable[[Any], Any] | None:
 
 class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int], gym.utils.RecordConstructorArgs):
     """
-    Turn an environment into the budgeted problem of BONN (Section 3 of the paper).
+    Turn an environment into the budgeted problem of BONN (Section 4 of the paper).
 
     At every step the agent sees a cheap low-level observation ``x`` and may pay
     ``acquisition_cost`` to also use the high-level observation ``y``. The decision is part of

@@ -1,4 +1,4 @@
-"""The recurrent policy of the R-PG baseline (Section 2.2 of the paper)."""
+"""The recurrent policy of the R-PG baseline (Section 3.2 of the paper)."""
 
 from __future__ import annotations
 

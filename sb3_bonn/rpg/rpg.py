@@ -1,4 +1,4 @@
-"""R-PG: the recurrent policy-gradient baseline of the paper (Section 2.2)."""
+"""R-PG: the recurrent policy-gradient baseline of the paper (Section 3.2)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from sb3_bonn.rpg.policies import GruPolicy
 
 class RPG(EpisodicPolicyGradient):
     """
-    Recurrent policy gradient (Wierstra et al., 2010; Section 2.2 of the paper): the episode-batch
+    Recurrent policy gradient (Wierstra et al., 2010; Section 3.2 of the paper): the episode-batch
     REINFORCE of :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient` with a GRU over the
     full observation at every step. It is the reference BONN is compared to: the same update,
     the whole observation always, no acquisition cost.
