@@ -482,6 +482,16 @@ def test_set_env_and_load_wrap_a_plain_environment(tmp_path: Path, algo: str) ->
     assert loaded.num_timesteps > model.num_timesteps
 
 
+def test_a_loaded_model_averages_its_acquisitions_over_the_saved_window(tmp_path: Path) -> None:
+    model = make("bonn", n_episodes=2, seed=0, stats_window_size=3)
+    model.learn(50)
+    model.save(tmp_path / "m.zip")
+    loaded = BONN.load(tmp_path / "m.zip", env="CartPole-v1")
+    loaded.learn(200, reset_num_timesteps=False)
+    assert loaded.ep_acquisition_buffer.maxlen == loaded.ep_info_buffer.maxlen == 3
+    assert len(loaded.ep_acquisition_buffer) == 3
+
+
 def test_eval_callback_with_a_raw_environment_fails_before_training() -> None:
     from stable_baselines3.common.callbacks import EvalCallback
 

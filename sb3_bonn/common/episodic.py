@@ -560,8 +560,10 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         :param progress_bar: show a progress bar (tqdm and rich).
         :return: the trained model.
         """
-        if reset_num_timesteps:
-            self.ep_acquisition_buffer.clear()
+        if reset_num_timesteps or self.ep_acquisition_buffer.maxlen != self._stats_window_size:
+            # load builds the model with the default window before it sets the saved one, as SB3
+            # rebuilds its episode buffers at the start of learn.
+            self.ep_acquisition_buffer = deque(maxlen=self._stats_window_size)
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
