@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_bonn.common.output import pyplot, write_text
+from sb3_bonn.common.wrappers import check_cost
 
 FIELDS = [
     "key", "env", "epsilon", "algo", "lambda", "low_level", "seed", "reward_mean", "reward_std", "obs_fraction",
@@ -813,8 +814,9 @@ def run_pareto(
     :param log: where progress lines go.
     :return: the PNG written.
     """
-    if not lambdas or min(lambdas) < 0:
-        raise ValueError(f"lambdas must be a non-empty list of costs >= 0, got {list(lambdas)}")
+    if not lambdas:
+        raise ValueError("lambdas must be a non-empty list of costs >= 0, got none")
+    lambdas = [check_cost(cost) for cost in lambdas]
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
     settings = {"blind": None, "x=" + "+".join(low_level): tuple(low_level)}

@@ -176,3 +176,11 @@ def test_bad_input(env, kwargs, error, match) -> None:
     kwargs = {"acquisition_cost": 0.5, **kwargs}
     with pytest.raises(error, match=match):
         AcquisitionWrapper(env(), **kwargs)
+
+
+@pytest.mark.parametrize("action", [(2, 0), (-1, 0), (1, 2), (0, -1)])
+def test_an_action_outside_the_joint_space_is_refused(action) -> None:
+    env = AcquisitionWrapper(gym.make("CartPole-v1"), 0.5)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"MultiDiscrete\(\[2, 2\]\)"):
+        env.step(np.array(action))

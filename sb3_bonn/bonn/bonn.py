@@ -16,7 +16,7 @@ from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 from sb3_bonn.common.buffers import EpisodeBatch
 from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, step_mean
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
-from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel, as_low_level
+from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel, as_low_level, check_cost
 
 DEFAULT_ACQUISITION_COST = 0.5
 
@@ -73,8 +73,8 @@ class BONN(EpisodicPolicyGradient):
         gate_ent_coef: float = 0.0,
         **kwargs: Any,
     ) -> None:
-        if acquisition_cost is not None and acquisition_cost < 0:
-            raise ValueError(f"acquisition_cost must be >= 0, got {acquisition_cost}")
+        if acquisition_cost is not None:
+            acquisition_cost = check_cost(acquisition_cost)
         for name, fraction in (("cost_warmup", cost_warmup), ("cost_delay", cost_delay)):
             if not 0.0 <= fraction <= 1.0:
                 raise ValueError(f"{name} is a fraction of the training, in [0, 1]; got {fraction}")

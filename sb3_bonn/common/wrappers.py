@@ -47,6 +47,20 @@ def _flattener(space: spaces.Space) -> Callable[[Any], Any] | None:
     return lambda value: spaces.flatten(space, value)
 
 
+def check_cost(acquisition_cost: Any) -> float:
+    """
+    ``acquisition_cost`` as a float, or a ``ValueError`` that says what is wrong with it.
+
+    :param acquisition_cost: lambda, the price of one acquisition: a finite number >= 0.
+    :return: it as a float.
+    """
+    if isinstance(acquisition_cost, bool) or not isinstance(acquisition_cost, (int, float, np.floating, np.integer)):
+        raise ValueError(f"acquisition_cost must be a finite number >= 0, got {acquisition_cost!r}")
+    if not math.isfinite(float(acquisition_cost)) or acquisition_cost < 0:
+        raise ValueError(f"acquisition_cost must be a finite number >= 0, got {acquisition_cost}")
+    return float(acquisition_cost)
+
+
 class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int], gym.utils.RecordConstructorArgs):
     """
     Turn an environment into the budgeted problem of BONN (Section 4 of the paper).
@@ -77,18 +91,13 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
                 f"AcquisitionWrapper needs a Discrete action space, got {env.action_space}: "
                 "the acquisition decision is joined to a discrete action"
             )
-        if not isinstance(acquisition_cost, (int, float, np.floating, np.integer)) or not math.isfinite(
-            float(acquisition_cost)
-        ):
-            raise ValueError(f"acquisition_cost must be a finite number, got {acquisition_cost!r}")
-        if acquisition_cost < 0:
-            raise ValueError(f"acquisition_cost must be >= 0, got {acquisition_cost}")
+        acquisition_cost = check_cost(acquisition_cost)
         low_level = as_low_level(low_level)
         self._x_select, self._y_select, x_low, x_high, y_low, y_high = self._split(env.observation_space, low_level)
         # Recorded so that gymnasium can rebuild the wrapped environment from its spec.
         gym.utils.RecordConstructorArgs.__init__(self, acquisition_cost=acquisition_cost, low_level=low_level)
         gym.Wrapper.__init__(self, env)
-        self.acquisition_cost = float(acquisition_cost)
+        self.acquisition_cost = acquisition_cost
         self.low_level = low_level
         self.n_actions = int(env.action_space.n)
         self._action_start = int(env.action_space.start)
@@ -194,6 +203,9 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
         sigma, a = int(action[0]), int(action[1])
+        if sigma not in (0, 1) or not 0 <= a < self.n_actions:
+            # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
+            raise ValueError(f"the action must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {action}")
         obs, reward, terminated, truncated, info = self.env.step(a + self._action_start)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
         self._prev_action[a] = 1.0

@@ -51,7 +51,10 @@ class GruPolicy(EpisodicRecurrentPolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
     ) -> None:
         if not isinstance(action_space, spaces.Discrete):
-            raise TypeError(f"GruPolicy needs a Discrete action space, got {action_space}")
+            raise TypeError(
+                f"GruPolicy needs a Discrete action space, got {action_space}: R-PG observes everything, "
+                "so pass the environment without an AcquisitionWrapper"
+            )
         if n_repr < 0 or n_gru < 1:
             raise ValueError(f"GruPolicy needs n_repr >= 0 and n_gru >= 1, got n_repr={n_repr}, n_gru={n_gru}")
         if isinstance(observation_space, spaces.Dict) and features_extractor_class is FlattenExtractor:
