@@ -9,6 +9,7 @@ import inspect
 import json
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -190,8 +191,9 @@ def load_hyperparams(
     :param low_level: what goes to ``x`` in the run (``None``: the entry's own, blind if none),
         matched against ``when``.
     :return: constructor keywords, plus ``n_timesteps`` and ``policy`` when the file sets them;
-        empty when the file has no entry for the environment.
-    :raises ValueError: for a variant without ``when`` or testing another key.
+        empty, with a warning, when there is no file or no entry for the environment.
+    :raises ValueError: for a variant without ``when``, testing another key, or testing
+        ``low_level`` with something else than a list.
     :raises FileNotFoundError: for a ``path`` that does not exist.
     """
     given = Path(path) if path is not None else HYPERPARAMS_DIR
@@ -199,8 +201,12 @@ def load_hyperparams(
         raise FileNotFoundError(f"no hyperparameter file or folder {given}")
     path = given / f"{algo}.yml" if given.is_dir() else given
     if not path.exists():
-        return {}  # a folder without this algorithm's file: the constructor's defaults
+        # A folder without this algorithm's file, or a package installed without its source tree.
+        warnings.warn(f"no hyperparameter file {path}: {algo} on {env_id} trains with the constructor's defaults", stacklevel=2)
+        return {}
     entries = yaml.safe_load(path.read_text()) or {}
+    if env_id not in entries:
+        warnings.warn(f"{path} has no entry for {env_id}: {algo} trains with the constructor's defaults", stacklevel=2)
     params = dict(entries.get(env_id) or {})
     variants = params.pop("variants", None) or []
     setting = {
@@ -215,6 +221,9 @@ def load_hyperparams(
         when = variant.pop("when", None)
         if not isinstance(when, dict) or not set(when) <= set(VARIANT_KEYS):
             raise ValueError(f"{path}: each variant of {env_id} needs a 'when' mapping of {VARIANT_KEYS}, got {when!r}")
+        if not isinstance(when.get("low_level"), (list, type(None))):
+            # A bare key would never equal the run's list of keys, and the variant would never apply.
+            raise ValueError(f"{path}: a variant of {env_id} tests low_level {when['low_level']!r}: write it as a list")
         if all(_same_setting(setting[k], v) for k, v in when.items()):
             if "policy_kwargs" in variant:
                 variant["policy_kwargs"] = {**params.get("policy_kwargs", {}), **_policy_kwargs(variant["policy_kwargs"])}
@@ -400,6 +409,7 @@ def add_settings_flag(parser: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-bonn", description=__doc__)
     parser.add_argument("--threads", type=count(1), default=1, help="torch threads (1 is fastest for these networks)")
+    parser.add_argument("--traceback", action="store_true", help="on an error, the full traceback rather than one line")
     sub = parser.add_subparsers(dest="command", required=True)
 
     tr = sub.add_parser("train", help="train BONN or R-PG")
@@ -528,6 +538,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                               seed=args.seed, drawn=args.drawn)  # fmt: skip
             print(json.dumps(numbers, indent=2, default=float))
     except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError, RuntimeError, gym.error.Error) as error:
+        if args.traceback:
+            raise  # a bug, not bad input, is told apart by where it was raised
         print(f"sb3-bonn: error: {error}", file=sys.stderr)
         raise SystemExit(2) from error
 

@@ -76,6 +76,11 @@ def test_bad_input_is_a_clear_error(argv: list[str], message: str, capsys: pytes
     assert message in capsys.readouterr().err
 
 
+def test_traceback_raises_the_error_itself() -> None:
+    with pytest.raises(ValueError, match="finite number >= 0, got -1"):
+        main(["--traceback", "train", "--algo", "bonn", "--env", "CartPole-v1", "--acquisition-cost", "-1"])
+
+
 def test_hyperparams_in_rl_zoo_format(tmp_path: Path) -> None:
     (tmp_path / "bonn.yml").write_text(
         "CartPole-v1:\n  n_timesteps: !!float 2e5\n  policy: 'BonnPolicy'\n  n_envs: 4\n"
@@ -84,8 +89,10 @@ def test_hyperparams_in_rl_zoo_format(tmp_path: Path) -> None:
     params = load_hyperparams("bonn", "CartPole-v1", tmp_path)
     assert params == {"n_timesteps": 2e5, "policy": "BonnPolicy", "n_envs": 4, "learning_rate": 0.02,
                       "policy_kwargs": {"n_gru": 7, "option_model": "linear"}}  # fmt: skip
-    assert load_hyperparams("bonn", "Unknown-v0", tmp_path) == {}
-    assert load_hyperparams("rpg", "CartPole-v1", tmp_path) == {}  # a folder without rpg.yml: the defaults
+    with pytest.warns(UserWarning, match="has no entry for Unknown-v0: bonn trains with the constructor's defaults"):
+        assert load_hyperparams("bonn", "Unknown-v0", tmp_path) == {}
+    with pytest.warns(UserWarning, match=r"no hyperparameter file .*rpg\.yml"):
+        assert load_hyperparams("rpg", "CartPole-v1", tmp_path) == {}  # a folder without rpg.yml: the defaults
     with pytest.raises(FileNotFoundError, match=r"no hyperparameter file or folder .*typo\.yml"):
         load_hyperparams("bonn", "CartPole-v1", tmp_path / "typo.yml")
     (tmp_path / "rpg.yml").write_text("CartPole-v1:\n  learning_rate: lin_0.02\n")
@@ -117,6 +124,9 @@ def test_hyperparams_variants_apply_to_their_setting_only(tmp_path: Path) -> Non
     assert load_hyperparams("bonn", "CartPole-v1", tmp_path, low_level=["position"])["policy_kwargs"] == {"n_gru": 9, "n_x": 3}
     (tmp_path / "rpg.yml").write_text("CartPole-v1:\n  variants:\n    - when: {seed: 1}\n      n_envs: 2\n")
     with pytest.raises(ValueError, match="'when' mapping"):
+        load_hyperparams("rpg", "CartPole-v1", tmp_path)
+    (tmp_path / "rpg.yml").write_text("CartPole-v1:\n  variants:\n    - when: {low_level: position}\n      n_envs: 2\n")
+    with pytest.raises(ValueError, match="tests low_level 'position': write it as a list"):
         load_hyperparams("rpg", "CartPole-v1", tmp_path)
 
 
