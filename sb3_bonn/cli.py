@@ -202,7 +202,8 @@ def load_hyperparams(
     path = given / f"{algo}.yml" if given.is_dir() else given
     if not path.exists():
         # A folder without this algorithm's file, or a package installed without its source tree.
-        warnings.warn(f"no hyperparameter file {path}: {algo} on {env_id} trains with the constructor's defaults", stacklevel=2)
+        message = f"no hyperparameter file {path}: {algo} on {env_id} trains with the constructor's defaults"
+        warnings.warn(message, stacklevel=2)
         return {}
     entries = yaml.safe_load(path.read_text()) or {}
     if env_id not in entries:
