@@ -211,10 +211,14 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         average of returns; ``"value"``, a learned value of the recurrent state (A2C-style);
         ``"none"``, plain REINFORCE.
     :param baseline_rate: weight of each new batch in the moving average.
-    :param normalize_advantage: standardise the advantages over each batch.
-    :param ent_coef: weight of the entropy bonus.
-    :param vf_coef: weight of the value loss (``baseline="value"``).
-    :param max_grad_norm: clip the gradient to this global norm (``None``: no clipping).
+    :param normalize_advantage: standardise the advantages over each batch (not in the paper;
+        off by default, on for the rooms with action noise, whose seeds wandered without it).
+    :param ent_coef: weight of the entropy bonus (not in the paper nor the authors' code; 0 by
+        default, 0.01 for the maze and R-PG on the noisy rooms, ``benchmarks/hyperparams``).
+    :param vf_coef: weight of the value loss (``baseline="value"``, itself not in the paper).
+    :param max_grad_norm: clip the gradient to this global norm (``None``: no clipping), the
+        critic's apart from the policy's. The authors' code clips each element to ``[-1, 1]``;
+        the global norm keeps the step's direction, which element-wise clipping bends.
     :param n_envs: number of parallel environments when ``env`` is an id or a function; a
         ``VecEnv`` given as it is must hold that many when ``n_envs > 1``, and a plain
         environment is one.
