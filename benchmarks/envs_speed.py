@@ -22,8 +22,9 @@ from pathlib import Path
 import torch as th
 
 from sb3_bonn.benchmark import machine_description
-from sb3_bonn.cli import count, step_count, train
+from sb3_bonn.cli import count, step_count
 from sb3_bonn.common.output import write_text
+from sb3_bonn.zoo import train
 
 
 def updates_per_second(env_id: str, n_envs: int, timesteps: int) -> tuple[float, float]:

@@ -21,9 +21,10 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_bonn.cli import add_settings_flag, count, make_env_source, parse_low_level, step_count, train
+from sb3_bonn.cli import add_settings_flag, count, parse_low_level, step_count
 from sb3_bonn.common.episodic import obs_fraction
 from sb3_bonn.common.evaluation import evaluate
+from sb3_bonn.zoo import make_env_source, train
 
 
 class Progress(BaseCallback):

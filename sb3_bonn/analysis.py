@@ -17,6 +17,7 @@ import torch as th
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EnvSource, obs_fraction
 from sb3_bonn.common.output import pyplot, write_text
+from sb3_bonn.zoo import load_model, make_env_source
 from sb3_bonn_envs.maze import CELL_KINDS, OracleMazeEnv, cell_kind
 from sb3_bonn_envs.rooms import ROOM, map_cell, rooms_per_side
 
@@ -349,8 +350,6 @@ def analyze(
     :param drawn: episodes drawn on the trajectory figure (the maze draws one: each has its map).
     :return: the numbers written.
     """
-    from sb3_bonn.cli import load_model, make_env_source
-
     if kind not in ("trajectories", "tsne", "maze"):
         raise ValueError(f"unknown analysis {kind!r}: choose trajectories, tsne or maze")
     if drawn < 1:

@@ -21,6 +21,7 @@ from typing import Any
 
 from sb3_bonn.common.output import pyplot, write_text
 from sb3_bonn.common.wrappers import check_cost
+from sb3_bonn.zoo import build, load_hyperparams, make_env_source, train
 
 FIELDS = [
     "key", "env", "epsilon", "algo", "lambda", "low_level", "seed", "reward_mean", "reward_std", "obs_fraction",
@@ -64,7 +65,7 @@ class RunSpec:
         return json.dumps(asdict(self), sort_keys=True, separators=(",", ":"))
 
     def model_kwargs(self) -> dict[str, Any]:
-        """The keywords of :func:`sb3_bonn.cli.build` and :func:`~sb3_bonn.cli.train` for this run."""
+        """The keywords of :func:`sb3_bonn.zoo.build` and :func:`~sb3_bonn.zoo.train` for this run."""
         gate = {"policy_kwargs": {"gate": self.gate, "gate_rate": self.gate_rate}} if self.gate != "learned" else None
         return {
             "algo": self.algo, "env_id": self.env, "timesteps": self.timesteps, "seed": self.seed,
@@ -104,7 +105,6 @@ def with_settings(spec: RunSpec, hyperparams: str | None = None) -> RunSpec:
     :param spec: the run.
     :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
     """
-    from sb3_bonn.cli import load_hyperparams
 
     low_level = list(spec.low_level) if spec.low_level is not None else None
     params = load_hyperparams(spec.algo, spec.env, hyperparams, spec.epsilon, spec.acquisition_cost, low_level)
@@ -122,7 +122,6 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
     """
     import torch as th
 
-    from sb3_bonn.cli import make_env_source, train
     from sb3_bonn.common.evaluation import evaluate
 
     th.set_num_threads(1)
@@ -209,7 +208,6 @@ def check_specs(specs: Iterable[RunSpec], hyperparams: str | None = None) -> Non
     :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
     :raises ValueError: naming the first run that cannot be built, and why.
     """
-    from sb3_bonn.cli import build
 
     for spec in dict.fromkeys(dataclasses.replace(s, seed=0) for s in specs):
         try:

@@ -7,8 +7,9 @@ import pytest
 import torch as th
 
 from sb3_bonn import BONN, RPG, evaluate
-from sb3_bonn.cli import load_hyperparams, main, make_env_source, parse_low_level
+from sb3_bonn.cli import main, parse_low_level
 from sb3_bonn.common.wrappers import ActionNoiseWrapper
+from sb3_bonn.zoo import load_hyperparams, make_env_source
 
 
 def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -183,7 +184,7 @@ def test_tuning_script_takes_indices_and_settings(tmp_path: Path) -> None:
 
 
 def test_schedules_by_hand() -> None:
-    from sb3_bonn.cli import parse_schedule
+    from sb3_bonn.zoo import parse_schedule
 
     assert parse_schedule(0.01) == 0.01
     assert parse_schedule("lin_0.02")(0.25) == pytest.approx(0.005)  # a quarter of the training left

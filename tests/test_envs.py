@@ -6,7 +6,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sb3_bonn  # noqa: F401  (registers the environments)
 from sb3_bonn import AcquisitionWrapper, ActionNoiseWrapper
-from sb3_bonn.cli import make_env_source
+from sb3_bonn.zoo import make_env_source
 from sb3_bonn_envs import (
     CONFIGURATIONS,
     OracleMazeEnv,
