@@ -87,7 +87,7 @@ def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0,
             probs = model.policy.action_probs_without_y({k: th.as_tensor(v) for k, v in obs.items()}, before)
             alone_right = float(probs[0, int(np.argmax(obs["y"][0]))])
         action, state = model.predict(obs, state=state, episode_start=start, deterministic=deterministic)
-        obs, _, dones, infos = vec_env.step(action)
+        obs, rewards, dones, infos = vec_env.step(action)
         where, info = info, infos[0]  # where the agent chose, and the step's own info
         acquired = bool(action[0][0])
         assert state is not None
@@ -103,7 +103,7 @@ def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0,
                 alone_right=alone_right,
             )
         )
-        episode.reward += float(info.get("task_reward", 0.0))
+        episode.reward += float(info.get("task_reward", rewards[0]))  # the task's, as evaluate() counts it
         start = dones
         if dones[0]:
             # The rooms and the maze terminate only at the goal.
