@@ -506,10 +506,11 @@ def test_eval_callback_with_a_raw_environment_fails_before_training() -> None:
 
 @pytest.mark.parametrize("algo", ["bonn", "rpg"])
 def test_a_policy_saved_alone_loads_and_acts_the_same(tmp_path: Path, algo: str) -> None:
-    model = make(algo, n_episodes=2, seed=0)
+    model = make(algo, n_episodes=2, seed=0, policy_kwargs=dict(optimizer_class=th.optim.SGD))
     model.learn(50)
     model.policy.save(tmp_path / "policy.pt")
     loaded = type(model.policy).load(tmp_path / "policy.pt")
+    assert isinstance(loaded.optimizer, th.optim.SGD)
     obs = model.env.reset()
     actions, state = model.predict(obs, deterministic=True)
     again, state_again = loaded.predict(obs, deterministic=True)

@@ -171,8 +171,6 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             n_options=self.n_options,
             gate=self.gate,
             gate_rate=self.gate_rate,
-            optimizer_class=self.optimizer_class,
-            optimizer_kwargs=self.optimizer_kwargs,
         )
         return data
 

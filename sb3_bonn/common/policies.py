@@ -89,6 +89,7 @@ class EpisodicRecurrentPolicy(BasePolicy):
         data = super()._get_constructor_parameters()
         # A policy loaded on its own (``BonnPolicy.load``) acts; its optimizer needs only a rate.
         data["lr_schedule"] = self._dummy_schedule
+        data.update(optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs)
         return data
 
     def _make_optimizer(self, lr_schedule: Schedule) -> None:

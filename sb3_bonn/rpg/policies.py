@@ -88,8 +88,6 @@ class GruPolicy(EpisodicRecurrentPolicy):
             n_gru=self.n_gru,
             features_extractor_class=self.features_extractor_class,
             features_extractor_kwargs=self.features_extractor_kwargs,
-            optimizer_class=self.optimizer_class,
-            optimizer_kwargs=self.optimizer_kwargs,
         )
         return data
 
