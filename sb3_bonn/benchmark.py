@@ -674,15 +674,25 @@ def run_table1(
 PAPER_PARETO: dict[tuple[str, float], tuple[float, float]] = {("Rooms2x2-v0", 0.25): (-18.0, 0.16)}
 
 
+def dominates(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    """
+    Whether the point ``a`` = ``(obs_fraction, reward)`` dominates ``b``: as few or fewer looks
+    and as much or more reward.
+
+    :param a: the point that may dominate.
+    :param b: the point judged.
+    """
+    return a[0] <= b[0] and a[1] >= b[1]
+
+
 def undominated(points: Iterable[tuple[float, float]], by: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
     """
-    The points ``(obs_fraction, reward)`` that no point of ``by`` dominates, i.e. none has as few
-    or fewer looks and as much or more reward.
+    The points ``(obs_fraction, reward)`` that no point of ``by`` dominates (:func:`dominates`).
 
     :param points: the points to judge.
     :param by: the points they are judged against.
     """
-    return [(o, r) for o, r in points if not any(bo <= o and br >= r for bo, br in by)]
+    return [p for p in points if not any(dominates(q, p) for q in by)]
 
 
 def _setting(split: str) -> str:
@@ -771,15 +781,12 @@ def pareto_report(rows: Sequence[dict[str, str]], env: str, epsilon: float) -> s
 
 def pareto_front(points: Iterable[tuple[float, float]]) -> list[tuple[float, float]]:
     """
-    The points ``(obs_fraction, reward)`` that no other point beats on both (less obs, more reward).
+    The points ``(obs_fraction, reward)`` that no other point dominates (:func:`dominates`), by obs.
 
     :param points: ``(obs_fraction, reward)`` pairs.
     """
-    front: list[tuple[float, float]] = []
-    for obs, reward in sorted(points, key=lambda p: (p[0], -p[1])):
-        if not front or reward > front[-1][1]:
-            front.append((obs, reward))
-    return front
+    distinct = set(points)
+    return sorted(p for p in distinct if not any(dominates(q, p) for q in distinct if q != p))
 
 
 def run_pareto(

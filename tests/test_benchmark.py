@@ -100,6 +100,8 @@ def test_table1_rows_and_specs() -> None:
 def test_pareto_front() -> None:
     points = [(0.5, -20.0), (0.2, -25.0), (0.3, -19.0), (0.9, -18.0), (0.4, -30.0)]
     assert pareto_front(points) == [(0.2, -25.0), (0.3, -19.0), (0.9, -18.0)]
+    # Ties: a repeated point counts once; as many looks for less reward, or more looks for as much, are beaten.
+    assert pareto_front([*points, (0.3, -19.0), (0.3, -22.0), (0.35, -19.0)]) == [(0.2, -25.0), (0.3, -19.0), (0.9, -18.0)]
 
 
 def test_table1_verdicts_follow_the_targets() -> None:
