@@ -125,7 +125,9 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
     from sb3_bonn.common.evaluation import evaluate
 
     th.set_num_threads(1)
-    warnings.filterwarnings("ignore")
+    # Deprecations (CartPole-v0 is out of date) would repeat in every worker; a run's own
+    # warnings, such as hyperparameters missing for its environment, stay.
+    warnings.filterwarnings("ignore", category=DeprecationWarning)
     start = time.perf_counter()
     model = train(**spec.model_kwargs(), tensorboard_log=tensorboard_log, hyperparams=hyperparams, tb_log_name=spec.run_name)
     wall = time.perf_counter() - start
