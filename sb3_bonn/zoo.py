@@ -212,6 +212,29 @@ def parse_schedule(rate: float | str) -> float | HeldLinearSchedule:
     return HeldLinearSchedule(start, held)
 
 
+def _keywords(cls: type) -> set[str]:
+    """The keywords ``cls`` takes, following ``**kwargs`` up to the base classes it passes them to."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        if "__init__" not in vars(klass):
+            continue
+        parameters = inspect.signature(klass.__init__).parameters.values()  # type: ignore[misc]
+        names |= {p.name for p in parameters if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        if not any(p.kind is p.VAR_KEYWORD for p in parameters):
+            break
+    return names
+
+
+def _check_keywords(cls: type[BaseAlgorithm], policy: str | type, params: dict[str, Any]) -> None:
+    """A keyword the algorithm does not take fails here, saying so (and where it belongs if the policy takes it)."""
+    policy_class = cls.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy
+    for name in sorted(set(params) - _keywords(cls) - {"n_envs"}):  # n_envs: build vectorises the peers itself
+        hint = ""
+        if isinstance(policy_class, type) and name in _keywords(policy_class):
+            hint = f': it is {policy_class.__name__}\'s, so pass it in policy_kwargs (--set "policy_kwargs=dict({name}=...)")'
+        raise ValueError(f"{cls.__name__} takes no keyword {name!r}{hint}")
+
+
 def build(
     algo: str,
     env_id: str,
@@ -265,8 +288,9 @@ def build(
     params.update(overrides)
     if n_timesteps < 1:
         raise ValueError(f"timesteps must be >= 1, got {n_timesteps}")
-    source = make_env_source(env_id, epsilon)
     cls = ALGOS[algo]
+    _check_keywords(cls, policy, params)
+    source = make_env_source(env_id, epsilon)
     if issubclass(cls, EpisodicPolicyGradient):
         return cls(policy, source, **params), n_timesteps
     return cls(policy, vectorize(source, n_envs=params.pop("n_envs", 1), seed=seed), **params), n_timesteps

@@ -59,6 +59,8 @@ def test_rpg_through_the_console_script(tmp_path: Path) -> None:
         (["eval", "missing.zip", "--env", "CartPole-v1"], "missing.zip"),
         (["train", "--algo", "rpg", "--env", "CartPole-v1", "--set", "gamma"], "NAME=VALUE with NAME a keyword"),
         (["train", "--algo", "bonn", "--env", "CartPole-v1", "--set", "acquisition_cost=1"], "use --acquisition-cost"),
+        (["train", "--algo", "bonn", "--env", "CartPole-v1", "--set", "gate=coin"], "BonnPolicy's, so pass it in policy_"),
+        (["train", "--algo", "rpg", "--env", "CartPole-v1", "--set", "n_step=5"], "RPG takes no keyword 'n_step'"),
         (["--threads", "0", "train", "--algo", "rpg", "--env", "CartPole-v1"], "--threads: must be >= 1, got 0"),
         (["train", "--algo", "rpg", "--env", "CartPole-v1", "--eval-episodes", "-1"], "must be >= 0, got -1"),
         (["benchmark", "table1", "--workers", "0"], "--workers: must be >= 1"),
