@@ -547,7 +547,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
     def learn(  # type: ignore[override]
         self: SelfEpisodic,
         total_timesteps: int,
-        callback: Any = None,
+        callback: MaybeCallback = None,
         log_interval: int = 1,
         tb_log_name: str = "",
         reset_num_timesteps: bool = True,
