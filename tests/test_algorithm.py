@@ -9,6 +9,7 @@ import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
 
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
@@ -350,6 +351,11 @@ def test_wrapped_environments_are_used_as_they_are() -> None:
         (lambda: BONN("BonnPolicy", "CartPole-v1", cost_delay=0.6, cost_warmup=0.6), ValueError, "cost_delay"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", gate_ent_coef=-1.0), ValueError, "gate_ent_coef"),
         (lambda: RPG("GruPolicy", AcquisitionWrapper(gym.make("CartPole-v1"), 0.5)), TypeError, "without an Acquisition"),
+        (
+            lambda: RPG("GruPolicy", Monitor(gym.make("CartPole-v1"), allow_early_resets=False)),
+            ValueError,
+            "allow_early_resets=True",
+        ),
         (lambda: RPG("GruPolicy", "CartPole-v1", gamma=1.5), ValueError, "gamma"),
         (lambda: RPG("GruPolicy", "CartPole-v1", ent_coef=-0.1), ValueError, "ent_coef and vf_coef must be >= 0"),
         (lambda: RPG("GruPolicy", "CartPole-v1", learning_rate=0.0), ValueError, "learning_rate must be > 0"),

@@ -332,6 +332,11 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         :return: the vectorised environment.
         """
         vec_env = vectorize(env, n_envs, seed, self._wrap_base_env, getattr(self, "verbose", 0))
+        monitored = [i for i, wrapped in enumerate(vec_env.env_is_wrapped(Monitor)) if wrapped]
+        if monitored and not all(vec_env.get_attr("allow_early_resets", monitored)):
+            # Refused now rather than at the second update: every collection resets all the
+            # environments, those still inside an episode too.
+            raise ValueError("every update starts its episodes afresh: a Monitor here needs allow_early_resets=True")
         if hasattr(self, "observation_space"):
             # A model meets an environment after training too (evaluation): it must be the same kind.
             check_for_correct_spaces(vec_env, self.observation_space, self.action_space)
