@@ -284,6 +284,49 @@ def test_gate_entropy_bonus_is_the_bernoulli_entropy_of_sigma() -> None:
     assert make("bonn", n_episodes=4)._extra_bonus(evaluation, mask) == 0.0
 
 
+def test_the_loss_adds_its_terms_with_their_signs_and_weights() -> None:
+    model = make("bonn", n_episodes=4, n_envs=2, seed=0, baseline="value", ent_coef=0.1, vf_coef=0.7, gate_ent_coef=0.2)
+    collect(model)
+    model.train()
+    logged = model.logger.name_to_value
+    bonuses = 0.1 * logged["train/entropy"] + 0.2 * logged["train/gate_entropy"]
+    expected = logged["train/policy_loss"] - bonuses + 0.7 * logged["train/value_loss"]
+    assert logged["train/loss"] == pytest.approx(expected, rel=1e-5)
+
+
+@pytest.mark.parametrize("bonus", ["ent_coef", "gate_ent_coef"])
+def test_an_entropy_bonus_raises_the_entropy_it_rewards(bonus: str) -> None:
+    model = make("bonn", n_episodes=4, n_envs=2, seed=0, learning_rate=0.01, max_grad_norm=None, **{bonus: 100.0},
+                 policy_kwargs=dict(optimizer_class=th.optim.SGD))  # fmt: skip
+    with th.no_grad():  # a nearly sure gate and actor, so that the entropy has room to grow
+        model.policy.acquisition_net.bias.fill_(3.0)
+        model.policy.action_net.bias.copy_(th.tensor([3.0, -3.0]))
+    collect(model)
+    batch = model.rollout_buffer.get()
+    field = "entropy" if bonus == "ent_coef" else "gate_entropy"
+
+    def entropy() -> float:
+        with th.no_grad():
+            evaluation = model.policy.evaluate_episodes(batch.observations, batch.actions)
+            return float(step_mean(getattr(evaluation, field), batch.mask.float()))
+
+    before = entropy()
+    model.train()
+    assert entropy() > before + 0.01
+
+
+def test_normalized_advantages_are_the_returns_standardised_over_the_batch() -> None:
+    model = make("rpg", n_episodes=4, n_envs=2, seed=0, baseline="none", normalize_advantage=True, gamma=0.9)
+    collect(model)
+    batch = model.rollout_buffer.get()
+    mask = batch.mask.numpy()
+    returns = discounted_returns(batch.rewards, mask, 0.9)
+    advantages = model._advantages(returns, mask, th.zeros(mask.shape)).numpy()
+    valid = returns[mask]
+    # th.std is the sample deviation (n - 1), and padding stays out of the statistics.
+    np.testing.assert_allclose(advantages[mask], (valid - valid.mean()) / valid.std(ddof=1), rtol=1e-4, atol=1e-5)
+
+
 def test_evaluate_counts_acquisitions_and_task_reward() -> None:
     model = BONN("BonnPolicy", "CartPole-v1", acquisition_cost=10.0, seed=0)
     for bias, fraction in [(50.0, 1.0), (-50.0, 0.0)]:

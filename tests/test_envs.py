@@ -169,6 +169,37 @@ def test_maze_surroundings() -> None:
     assert plan(env.walls, env.cell, env.goal) == int(np.argmax(obs["instruction"]))
 
 
+class Recorder(gym.Env):
+    """Four actions, and a record of the ones the environment is given."""
+
+    observation_space = gym.spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
+    action_space = gym.spaces.Discrete(4)
+
+    def __init__(self) -> None:
+        self.received: list[int] = []
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, dtype=np.float32), {}
+
+    def step(self, action):
+        self.received.append(int(action))
+        return np.zeros(1, dtype=np.float32), 0.0, False, False, {}
+
+
+def test_action_noise_reaches_the_environment() -> None:
+    # A replaced action is drawn from all 4, so the environment gets another one 3/4 of the times.
+    n, epsilon = 4000, 0.25
+    env = ActionNoiseWrapper(Recorder(), epsilon)
+    env.reset(seed=0)
+    chosen = [i % 4 for i in range(n)]
+    replaced = [env.step(a)[4]["action_replaced"] for a in chosen]
+    received = env.unwrapped.received
+    assert all(r == a for r, a, rep in zip(received, chosen, replaced, strict=True) if not rep)
+    other = np.mean([r != a for r, a in zip(received, chosen, strict=True)])
+    assert abs(other - 0.75 * epsilon) < 4 * np.sqrt(0.75 * epsilon * (1 - 0.75 * epsilon) / n)
+
+
 @pytest.mark.parametrize("epsilon", [0.1, 0.25])
 def test_action_noise_rate(epsilon: float) -> None:
     n = 4000

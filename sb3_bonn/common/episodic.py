@@ -518,6 +518,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         self._n_updates += 1
 
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/loss", loss.item())
         self.logger.record("train/policy_loss", policy_loss.item())
         self.logger.record("train/entropy", entropy.item())
         self.logger.record("train/grad_norm", grad_norm.item())
