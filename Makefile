@@ -1,9 +1,11 @@
-# `make install` sets up .venv (the CPU build of torch first, pinned, so no CUDA build is pulled in);
+# `make install` sets up .venv (torch first, pinned, so that the package install pulls in no other build);
 # `make test` and `make demo` start with it.
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 TORCH := torch==2.13.0
+# Where torch comes from (empty: pip's default); e.g. https://download.pytorch.org/whl/cpu for the CPU build.
+TORCH_INDEX ?=
 STAMP := $(VENV)/.installed
 
 .PHONY: install test demo lint bench-speed bench-cartpole clean
@@ -13,7 +15,7 @@ install: $(STAMP)
 $(STAMP): setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet "$(TORCH)"
+	$(PY) -m pip install --quiet "$(TORCH)" $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX))
 	$(PY) -m pip install --quiet -e ".[tests,benchmarks]" "$(TORCH)"
 	touch $(STAMP)
 
