@@ -9,7 +9,7 @@ import torch as th
 from sb3_bonn import BONN, RPG, evaluate
 from sb3_bonn.cli import main, parse_low_level
 from sb3_bonn.common.wrappers import ActionNoiseWrapper
-from sb3_bonn.zoo import load_hyperparams, make_env_source
+from sb3_bonn.zoo import build, load_hyperparams, load_model, make_env_source
 
 
 def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -35,6 +35,20 @@ def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert result == evaluate(BONN.load(path), "CartPole-v1", n_eval_episodes=3, seed=1)
     main(["eval", str(path), "--env", "CartPole-v1", "--episodes", "2", "--low-level", "0", "2"])
     assert "reward_mean" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["eval", str(path), "--env", "CartPole-v1", "--episodes", "2", "--low-level", "1"])
+    assert "the model was trained with low_level=[0, 2], not [1]" in capsys.readouterr().err
+
+
+def test_build_merges_policy_kwargs_into_the_files_and_load_model_finds_every_algorithm(tmp_path: Path) -> None:
+    (tmp_path / "bonn.yml").write_text('CartPole-v1:\n  policy_kwargs: "dict(n_gru=7, n_x=3)"\n  n_episodes: 3\n')
+    model, _ = build("bonn", "CartPole-v1", hyperparams=tmp_path, overrides={"policy_kwargs": {"n_gru": 9}})
+    assert (model.policy.n_gru, model.policy.n_x, model.n_episodes) == (9, 3, 3)
+    (tmp_path / "recurrent_ppo.yml").write_text("CartPole-v1:\n  n_steps: 16\n  batch_size: 16\n")
+    peer, _ = build("recurrent_ppo", "CartPole-v1", hyperparams=tmp_path, seed=0)
+    for m in (model, peer):
+        m.save(tmp_path / "m.zip")
+        assert type(load_model(tmp_path / "m.zip")) is type(m)
 
 
 def test_rpg_through_the_console_script(tmp_path: Path) -> None:
