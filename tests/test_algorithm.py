@@ -137,6 +137,10 @@ def test_training_changes_parameters_and_logs() -> None:
         assert all(v for k, v in moved.items() if k.startswith(part)), part  # every part of the model learns
     assert not any(v for k, v in moved.items() if k.startswith("value_net"))  # no critic with the moving average
     assert model.num_timesteps >= 200
+    logged = model.logger.name_to_value  # the last update's
+    assert logged["train/acquisition_cost"] == 0.5
+    assert logged["train/episodes"] == 4
+    assert logged["train/loss"] == pytest.approx(logged["train/policy_loss"])  # no bonus, no critic
 
 
 @pytest.mark.parametrize("algo", ["bonn", "dbonn", "rpg"])
