@@ -186,6 +186,21 @@ def test_analyze_command_writes_figure_and_numbers(tmp_path: Path, capsys: pytes
     capsys.readouterr()
 
 
+def test_analyze_maze_writes_its_figure_and_numbers(tmp_path: Path) -> None:
+    model = BONN("BonnPolicy", "OracleMaze-v0", acquisition_cost=1.0, low_level=["surroundings"], seed=0,
+                 policy_kwargs=dict(n_x=10, n_y=None, n_gru=5))  # fmt: skip
+    model.save(tmp_path / "maze.zip")
+    main(["analyze", "maze", str(tmp_path / "maze.zip"), "--episodes", "2", "--out", str(tmp_path)])
+    numbers = json.loads((tmp_path / "maze.json").read_text())
+    again = record_episodes(BONN.load(tmp_path / "maze.zip"), "OracleMaze-v0", n_episodes=2, seed=0)
+    assert numbers["episodes"] == 2
+    assert numbers["acquisitions"] == sum(s.acquired for e in again for s in e.steps)
+    # One maze drawn (each episode has its own), with its requests marked.
+    assert numbers["figure"] == {"episodes": 1, "marked_points": sum(s.acquired for s in again[0].steps)}
+    assert numbers["success_rate"] == np.mean([e.success for e in again])
+    assert (tmp_path / "maze.png").stat().st_size > 0
+
+
 def test_knn_accuracy_by_hand() -> None:
     # Two tight clusters, one label each: every point's neighbours share its label.
     clusters = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1], [5.0, 5.0], [5.1, 5.0], [5.0, 5.1]])
