@@ -161,6 +161,11 @@ def test_shipped_hyperparams_cover_cartpole() -> None:
     # The later variant overrides the earlier at epsilon 0 only: lambda reaches 1 at 2.25 M in both.
     assert {eps: (p["n_timesteps"], p["cost_warmup"]) for eps, p in lambda1.items()} == {0.0: (6e6, 0.375), 0.25: (4.5e6, 0.5)}
     assert (rpg["n_timesteps"], load_hyperparams("rpg", "CartPole-v0", epsilon=0.25)["n_timesteps"]) == (5e5, 1e6)
+    # LunarLander at lambda 5: warmed up over three quarters without noise; with it, held at 0 for a quarter first.
+    lunar = {eps: load_hyperparams("bonn", "LunarLander-v3", epsilon=eps, acquisition_cost=5.0) for eps in (0.0, 0.25)}
+    schedules = {eps: (p.get("cost_delay", 0.0), p["cost_warmup"]) for eps, p in lunar.items()}
+    assert schedules == {0.0: (0.0, 0.75), 0.25: (0.25, 0.5)}
+    assert (lunar[0.25]["learning_rate"], lunar[0.25]["policy_kwargs"]["n_gru"]) == (0.001, 64)
     for algo in ("bonn", "rpg", "recurrent_ppo"):  # every Table 1 environment has its entry
         for env in ("CartPole-v0", "Rooms3x3-v0", "LunarLander-v3"):
             assert load_hyperparams(algo, env)["n_timesteps"] > 0, (algo, env)

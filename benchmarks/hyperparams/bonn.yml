@@ -152,3 +152,11 @@ LunarLander-v3:
     - when: {epsilon: 0.25}
       learning_rate: 0.001
       policy_kwargs: "dict(n_y=64, n_gru=64)"
+    # At lambda 5 with action noise the gate learned to look less before the actor could land
+    # (train 28 at 8.8% obs at 4 M steps). Lambda held at 0 for the first 3 M steps and raised
+    # to 5 by 9 M: 96.8 at 4.8% (seed 0; still rising at 12 M, train 107 at 5.1%) for the warm-up
+    # over three quarters' 50.8 at 3.3% (paper: 90.4 at 4%). At lambda 0.5 a shorter warm-up (a
+    # quarter) gave 72.1 at 11.0% for the half's 118.5 at 9.3%: not taken.
+    - when: {epsilon: 0.25, acquisition_cost: 5.0}
+      cost_delay: 0.25
+      cost_warmup: 0.5
