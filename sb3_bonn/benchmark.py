@@ -105,7 +105,6 @@ def with_settings(spec: RunSpec, hyperparams: str | None = None) -> RunSpec:
     :param spec: the run.
     :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
     """
-
     low_level = list(spec.low_level) if spec.low_level is not None else None
     params = load_hyperparams(spec.algo, spec.env, hyperparams, spec.epsilon, spec.acquisition_cost, low_level)
     text = json.dumps(params, sort_keys=True, default=repr)
@@ -210,7 +209,6 @@ def check_specs(specs: Iterable[RunSpec], hyperparams: str | None = None) -> Non
     :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
     :raises ValueError: naming the first run that cannot be built, and why.
     """
-
     for spec in dict.fromkeys(dataclasses.replace(s, seed=0) for s in specs):
         try:
             model, _ = build(**spec.model_kwargs(), hyperparams=hyperparams)
