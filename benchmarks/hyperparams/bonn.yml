@@ -45,7 +45,8 @@ CartPole-v0:
     # (benchmarks/README.md). A bonus of 0.1 on the entropy of the acquisition decision alone
     # (`gate_ent_coef`) gave 172.3 at 19% on the 5 seeds' tuning episodes, but 167.2 at 19% in the
     # Table 1 sweep: not taken. A learned critic as the baseline (`baseline: value`) gave 167.8 at
-    # 21.5% on seeds 0-3 in tuning runs, against the moving average's 170.4 at 18.8%: not taken.
+    # 21.5% on seeds 0-3 in tuning runs, against the moving average's 170.4 at 18.8%: not taken,
+    # nor were 64 episodes per update (160.2 at 18.4% on the same seeds).
     - when: {acquisition_cost: 1.0, epsilon: 0.25}
       policy_kwargs: "dict(n_gru=10)"
     # At lambda 0.5 and epsilon 0.25 a state of 10 with lambda warmed up over the first quarter
