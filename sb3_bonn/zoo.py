@@ -228,11 +228,13 @@ def _keywords(cls: type) -> set[str]:
 def _check_keywords(cls: type[BaseAlgorithm], policy: str | type, params: dict[str, Any]) -> None:
     """A keyword the algorithm does not take fails here, saying so (and where it belongs if the policy takes it)."""
     policy_class = cls.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy
-    for name in sorted(set(params) - _keywords(cls) - {"n_envs"}):  # n_envs: build vectorises the peers itself
-        hint = ""
-        if isinstance(policy_class, type) and name in _keywords(policy_class):
-            hint = f': it is {policy_class.__name__}\'s, so pass it in policy_kwargs (--set "policy_kwargs=dict({name}=...)")'
-        raise ValueError(f"{cls.__name__} takes no keyword {name!r}{hint}")
+    unknown = sorted(set(params) - _keywords(cls) - {"n_envs"})  # n_envs: build vectorises the peers itself
+    if not unknown:
+        return
+    name, hint = unknown[0], ""
+    if isinstance(policy_class, type) and name in _keywords(policy_class):
+        hint = f': it is {policy_class.__name__}\'s, so pass it in policy_kwargs (--set "policy_kwargs=dict({name}=...)")'
+    raise ValueError(f"{cls.__name__} takes no keyword {name!r}{hint}")
 
 
 def build(

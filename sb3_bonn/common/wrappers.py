@@ -54,10 +54,9 @@ def check_cost(acquisition_cost: Any) -> float:
     :param acquisition_cost: lambda, the price of one acquisition: a finite number >= 0.
     :return: it as a float.
     """
-    if isinstance(acquisition_cost, bool) or not isinstance(acquisition_cost, (int, float, np.floating, np.integer)):
+    number = isinstance(acquisition_cost, (int, float, np.floating, np.integer)) and not isinstance(acquisition_cost, bool)
+    if not number or not math.isfinite(float(acquisition_cost)) or acquisition_cost < 0:
         raise ValueError(f"acquisition_cost must be a finite number >= 0, got {acquisition_cost!r}")
-    if not math.isfinite(float(acquisition_cost)) or acquisition_cost < 0:
-        raise ValueError(f"acquisition_cost must be a finite number >= 0, got {acquisition_cost}")
     return float(acquisition_cost)
 
 
