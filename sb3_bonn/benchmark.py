@@ -121,7 +121,7 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
     """
     import torch as th
 
-    from sb3_bonn.common.evaluation import evaluate
+    from sb3_bonn.common.evaluation import evaluate, evaluation_seed
 
     th.set_num_threads(1)
     # Deprecations (CartPole-v0 is out of date) would repeat in every worker; a run's own
@@ -131,8 +131,9 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
     model = train(**spec.model_kwargs(), tensorboard_log=tensorboard_log, hyperparams=hyperparams, tb_log_name=spec.run_name)
     wall = time.perf_counter() - start
     env = make_env_source(spec.env, spec.epsilon)
-    stochastic = evaluate(model, env, n_eval_episodes=EVAL_EPISODES, seed=10_000 + spec.seed)
-    deterministic = evaluate(model, env, n_eval_episodes=EVAL_EPISODES, deterministic=True, seed=10_000 + spec.seed)
+    seed = evaluation_seed(spec.seed)
+    stochastic = evaluate(model, env, n_eval_episodes=EVAL_EPISODES, seed=seed)
+    deterministic = evaluate(model, env, n_eval_episodes=EVAL_EPISODES, deterministic=True, seed=seed)
     return {
         "key": spec.key,
         "env": spec.env,

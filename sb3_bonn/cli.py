@@ -16,7 +16,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_bonn.benchmark import TABLE1_ALGOS
 from sb3_bonn.bonn import BONN
-from sb3_bonn.common.evaluation import evaluate
+from sb3_bonn.common.evaluation import evaluate, evaluation_seed
 from sb3_bonn.zoo import ALGOS, load_model, make_env_source, parse_policy_kwargs, train
 
 
@@ -140,7 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--tensorboard-log", help="TensorBoard log folder")
     tr.add_argument("--save", help="where to save the trained model (.zip)")
     tr.add_argument("--hyperparams", help="a YAML file or a folder of <algo>.yml (default: benchmarks/hyperparams)")
-    tr.add_argument("--eval-episodes", type=count(0), default=100, help="episodes of the final evaluation (0: none)")
+    tr.add_argument("--eval-episodes", type=count(0), default=100,
+                    help="episodes of the final evaluation (0: none), on seed 10000 + --seed, as the benchmarks")  # fmt: skip
     tr.add_argument("--progress-bar", action="store_true")
     add_settings_flag(tr)
 
@@ -239,7 +240,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                 print(f"saved to {args.save}")
             if args.eval_episodes > 0:
                 env = make_env_source(args.env, args.epsilon)
-                print(format_result(evaluate(model, env, n_eval_episodes=args.eval_episodes, seed=args.seed)))
+                result = evaluate(model, env, n_eval_episodes=args.eval_episodes, seed=evaluation_seed(args.seed))
+                print(format_result(result))
         elif args.command == "eval":
             model = load_model(args.path)
             _check_low_level(model, parse_low_level(args.low_level))

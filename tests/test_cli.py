@@ -7,7 +7,7 @@ import pytest
 import torch as th
 
 from sb3_bonn import BONN, RPG, evaluate
-from sb3_bonn.cli import main, parse_low_level
+from sb3_bonn.cli import format_result, main, parse_low_level
 from sb3_bonn.common.wrappers import ActionNoiseWrapper
 from sb3_bonn.zoo import build, load_hyperparams, load_model, make_env_source
 
@@ -19,8 +19,9 @@ def test_train_save_and_eval_json(tmp_path: Path, capsys: pytest.CaptureFixture[
           "--tensorboard-log", str(tmp_path / "tb"), "--set", "gamma=0.9", "learning_rate=lin_0.02",
           "--set", "policy_kwargs=dict(n_gru=7)"])  # fmt: skip
     out = capsys.readouterr().out
-    assert "obs_fraction" in out
     model = BONN.load(path)
+    # The final evaluation is on the benchmarks' evaluation seed, not on the training's first episodes.
+    assert format_result(evaluate(model, "CartPole-v1", n_eval_episodes=2, seed=10_000)) in out
     assert model.gamma == 0.9
     assert model.learning_rate(0.5) == pytest.approx(0.01)  # the decaying rate, half-way
     assert model.policy.n_gru == 7

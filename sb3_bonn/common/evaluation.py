@@ -12,6 +12,16 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from sb3_bonn.common.episodic import EnvSource, EpisodeTally, EpisodicPolicyGradient, obs_fraction, vectorize
 
 
+def evaluation_seed(training_seed: int | None) -> int | None:
+    """
+    The seed a trained run is evaluated on, ``10_000 + training_seed``: its evaluation episodes are
+    then not the ones the training started from, as they would be on the training's own seed.
+
+    :param training_seed: the seed the run was trained with (``None``: an unseeded evaluation).
+    """
+    return None if training_seed is None else 10_000 + training_seed
+
+
 def evaluate(
     model: BaseAlgorithm,
     env: EnvSource,
