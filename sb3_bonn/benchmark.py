@@ -21,13 +21,14 @@ from typing import Any
 
 from sb3_bonn.common.output import pyplot, write_text
 from sb3_bonn.common.wrappers import check_cost
-from sb3_bonn.zoo import build, load_hyperparams, make_env_source, train
+from sb3_bonn.zoo import build, load_hyperparams, make_env_source
 
 FIELDS = [
     "key", "env", "epsilon", "algo", "lambda", "low_level", "seed", "reward_mean", "reward_std", "obs_fraction",
     "det_reward_mean", "det_obs_fraction", "timesteps", "wall_s", "machine",
 ]  # fmt: skip
 EVAL_EPISODES = 100  # the authors' protocol
+CHECKPOINT_EVERY = 600.0  # seconds between two checkpoints of a run (:func:`execute`)
 
 
 @dataclass(frozen=True)
@@ -111,16 +112,30 @@ def with_settings(spec: RunSpec, hyperparams: str | None = None) -> RunSpec:
     return dataclasses.replace(spec, settings=hashlib.sha256(text.encode()).hexdigest()[:12])
 
 
-def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str | None = None) -> dict[str, Any]:
+def execute(
+    spec: RunSpec,
+    tensorboard_log: str | None = None,
+    hyperparams: str | None = None,
+    checkpoint: str | Path | None = None,
+) -> dict[str, Any]:
     """
     Train and evaluate one run (in a worker process, one torch thread) and return its CSV row.
+
+    With ``checkpoint``, a BONN or R-PG run saves itself there between two updates every
+    :data:`CHECKPOINT_EVERY` seconds and, if the file is there when it starts, goes on from it
+    as if it had never stopped (:mod:`sb3_bonn.common.checkpoint`); its wall time is then the
+    training time of the parts that made the model. A RecurrentPPO run, whose rollouts carry
+    episodes from one update to the next, always trains from the start.
 
     :param spec: the run.
     :param tensorboard_log: the TensorBoard folder.
     :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
+    :param checkpoint: the run's checkpoint file.
     """
     import torch as th
 
+    from sb3_bonn.common.checkpoint import learn_resumable
+    from sb3_bonn.common.episodic import EpisodicPolicyGradient
     from sb3_bonn.common.evaluation import evaluate, evaluation_seed
 
     th.set_num_threads(1)
@@ -128,8 +143,13 @@ def execute(spec: RunSpec, tensorboard_log: str | None = None, hyperparams: str 
     # warnings, such as hyperparameters missing for its environment, stay.
     warnings.filterwarnings("ignore", category=DeprecationWarning)
     start = time.perf_counter()
-    model = train(**spec.model_kwargs(), tensorboard_log=tensorboard_log, hyperparams=hyperparams, tb_log_name=spec.run_name)
-    wall = time.perf_counter() - start
+    model, n_timesteps = build(**spec.model_kwargs(), tensorboard_log=tensorboard_log, hyperparams=hyperparams)
+    before = 0.0
+    if checkpoint is not None and isinstance(model, EpisodicPolicyGradient):
+        model, before = learn_resumable(model, n_timesteps, checkpoint, CHECKPOINT_EVERY, tb_log_name=spec.run_name)
+    else:
+        model.learn(n_timesteps, tb_log_name=spec.run_name)
+    wall = before + time.perf_counter() - start
     env = make_env_source(spec.env, spec.epsilon)
     seed = evaluation_seed(spec.seed)
     stochastic = evaluate(model, env, n_eval_episodes=EVAL_EPISODES, seed=seed)
@@ -237,6 +257,18 @@ def time_left(going: Sequence[tuple[float, float]], queued: Sequence[float], wor
     return max(free, default=0.0)
 
 
+def checkpoint_path(results: Path, spec: RunSpec) -> Path:
+    """
+    Where a sweep keeps the checkpoint of a run: ``<results>.checkpoints/<the key's digest>.pkl``,
+    beside the results file, so that one sweep's runs never take up another's.
+
+    :param results: the sweep's results file.
+    :param spec: the run, with its settings (:func:`with_settings`).
+    """
+    digest = hashlib.sha256(spec.key.encode()).hexdigest()[:16]
+    return results.with_name(f"{results.stem}.checkpoints") / f"{digest}.pkl"
+
+
 def run_kind(key: str) -> str:
     """
     A run's key without its seed and its control gate's rate (each control seed has its own):
@@ -254,7 +286,7 @@ def run_sweep(
     tensorboard_log: str | None = None,
     hyperparams: str | None = None,
     log: Callable[[str], None] = print,
-    runner: Callable[[RunSpec, str | None, str | None], dict[str, Any]] = execute,
+    runner: Callable[[RunSpec, str | None, str | None, Path], dict[str, Any]] = execute,
 ) -> list[dict[str, str]]:
     """
     Run every spec not already in ``results`` under the same hyperparameters (:func:`with_settings`:
@@ -262,7 +294,9 @@ def run_sweep(
     time, appending each finished run to the CSV as soon as it ends, with a progress line of runs
     done and time left (:func:`time_left`).
     Every setting is built once first (:func:`check_specs`). A run that fails is logged and the
-    others go on; the sweep raises at the end, naming the failed runs.
+    others go on; the sweep raises at the end, naming the failed runs. Each run keeps its
+    checkpoint in the folder ``<results>.checkpoints`` (:func:`checkpoint_path`) until its line
+    is written, so that a sweep stopped mid-run goes on from the run's last checkpoint.
 
     :param specs: the runs.
     :param results: the CSV file of finished runs (read first, to skip what is done).
@@ -271,7 +305,8 @@ def run_sweep(
     :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
     :param log: where progress lines go.
     :param runner: what trains and evaluates one run in a worker (default :func:`execute`), a
-        module-level function so that a spawned process can import it.
+        module-level function so that a spawned process can import it; it is given the run, the
+        TensorBoard folder, the hyperparameters and the run's checkpoint file.
     :return: the rows of every spec, from this sweep or an earlier one.
     :raises RuntimeError: after the sweep, if any run failed.
     """
@@ -311,7 +346,7 @@ def run_sweep(
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             pending: dict[Future[dict[str, Any]], RunSpec] = {
-                pool.submit(runner, spec, tensorboard_log, hyperparams): spec for spec in todo
+                pool.submit(runner, spec, tensorboard_log, hyperparams, checkpoint_path(results, spec)): spec for spec in todo
             }
             began: dict[Future[dict[str, Any]], float] = {}  # the runs going: when each started
             while pending:
@@ -332,6 +367,7 @@ def run_sweep(
                         log(f"FAILED {spec.env} eps={spec.epsilon} {spec.label} seed={spec.seed}: {error!r}")
                         continue
                     _append(results, row)
+                    checkpoint_path(results, spec).unlink(missing_ok=True)  # only once its line is safe
                     finished += 1
                     kind_walls.setdefault(run_kind(spec.key), []).append(float(row["wall_s"]))
                     now = time.perf_counter()

@@ -155,14 +155,16 @@ def test_table1_report_means_over_seeds_and_marks_the_controls() -> None:
     assert "took 40 s of training in all (one core each), 3 on cpu A (30 s), 1 on cpu B (10 s)." in table1_report(rows)
 
 
-def fail_on_seed_1(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
+def fail_on_seed_1(
+    spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None, checkpoint: Path | None = None
+) -> dict:
     """A runner whose run of seed 1 breaks in the worker, after the settings were checked."""
     if spec.seed == 1:
         raise RuntimeError("broken in the worker")
-    return execute(spec, tensorboard_log, hyperparams)
+    return execute(spec, tensorboard_log, hyperparams, checkpoint)
 
 
-def instant_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
+def instant_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None, checkpoint: Path | None = None) -> dict:
     """A runner that trains nothing: the row a run would write, at once."""
     row = dict.fromkeys(FIELDS, "0")
     row.update(key=spec.key, env=spec.env, epsilon=spec.epsilon, algo=spec.label, seed=spec.seed, low_level="",
@@ -170,7 +172,7 @@ def instant_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | N
     return row
 
 
-def long_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
+def long_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None, checkpoint: Path | None = None) -> dict:
     """:func:`instant_run` reporting a wall time of 10,000 s."""
     return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0}
 
@@ -226,7 +228,7 @@ def test_the_time_left_takes_off_what_the_runs_going_have_done() -> None:
     assert time_left([(100.0, 90.0), (50.0, 0.0)], [1000.0, 10.0], workers=2) == pytest.approx(1010)
 
 
-def kind_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None) -> dict:
+def kind_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None, checkpoint: Path | None = None) -> dict:
     """:func:`instant_run` reporting 10,000 s for a BONN run and 100 s for the others."""
     return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0 if spec.algo == "bonn" else 100.0}
 

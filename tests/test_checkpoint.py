@@ -1,0 +1,91 @@
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_bonn.benchmark import RunSpec, checkpoint_path, execute, run_sweep, with_settings
+from sb3_bonn.common.checkpoint import UpdateCheckpoint, env_generators, learn_resumable
+from sb3_bonn.zoo import build
+
+STEPS = 6_000
+
+
+class StopAt(BaseCallback):
+    """Stops the training in the middle of a collection once ``steps`` steps are done: a killed run."""
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+
+    def _on_step(self) -> bool:
+        return self.num_timesteps < self.steps
+
+
+def parameters(model: th.nn.Module) -> list[np.ndarray]:
+    return [p.detach().numpy().copy() for p in model.parameters()]
+
+
+@pytest.mark.parametrize(("algo", "env", "cost"), [("bonn", "CartPole-v0", 0.5), ("rpg", "Rooms2x2-v0", None)])
+def test_a_run_stopped_and_resumed_ends_as_the_unbroken_run(tmp_path: Path, algo: str, env: str, cost: float | None) -> None:
+    # Action noise, so that the environments' own generators are in the run's state too.
+    kwargs = {"algo": algo, "env_id": env, "seed": 3, "epsilon": 0.25, "acquisition_cost": cost, "n_envs": 4}
+    unbroken, _ = build(**kwargs)
+    unbroken.learn(STEPS)
+    path = tmp_path / "run.pkl"
+    stopped, _ = build(**kwargs)
+    # A checkpoint at every update; the run is killed in the middle of a collection.
+    learn_resumable(stopped, STEPS, path, every=1e-9, callback=StopAt(STEPS // 2))
+    assert path.exists()
+    assert 0 < stopped.num_timesteps < STEPS
+    fresh, _ = build(**kwargs)
+    resumed, before = learn_resumable(fresh, STEPS, path, every=1e-9)
+    assert resumed is not fresh
+    assert before > 0.0
+    assert resumed.num_timesteps == unbroken.num_timesteps
+    assert resumed._n_updates == unbroken._n_updates
+    for theirs, ours in zip(parameters(unbroken.policy), parameters(resumed.policy), strict=True):
+        np.testing.assert_array_equal(theirs, ours)
+    np.testing.assert_array_equal(unbroken.moving_average.values, resumed.moving_average.values)
+
+
+def test_the_generators_of_the_environments_are_found_by_path() -> None:
+    model, _ = build("bonn", "CartPole-v0", seed=0, epsilon=0.25, n_envs=2)
+    slots = env_generators(model.env)
+    # Each copy's own environment and its action space, under the same paths in both copies.
+    assert {p.replace("envs[1]", "envs[0]") for p in slots} == {p for p in slots if p.startswith("envs[0]")}
+    assert any(p.endswith("._np_random") and "action_space" in p for p in slots)
+    owners = {id(getattr(owner, name)) for owner, name in slots.values() if getattr(owner, name) is not None}
+    assert len(owners) >= 2
+
+
+def test_a_recurrent_ppo_run_is_not_checkpointed(tmp_path: Path) -> None:
+    model, _ = build("recurrent_ppo", "CartPole-v1", seed=0, n_envs=1, overrides={"n_steps": 16, "batch_size": 16})
+    with pytest.raises(TypeError, match="RecurrentPPO keeps episodes across updates"):
+        model.learn(16, callback=UpdateCheckpoint(tmp_path / "run.pkl"))
+    with pytest.raises(ValueError, match="every must be > 0 seconds"):
+        UpdateCheckpoint(tmp_path / "run.pkl", every=0.0)
+    # The sweep's runner trains it from the start, and writes no checkpoint.
+    spec = RunSpec("CartPole-v1", "recurrent_ppo", 0, timesteps=64)
+    row = execute(spec, None, None, tmp_path / "ppo.pkl")
+    assert row["timesteps"] >= 64
+    assert not (tmp_path / "ppo.pkl").exists()
+
+
+def test_a_sweep_drops_a_runs_checkpoint_once_its_line_is_written(tmp_path: Path) -> None:
+    results = tmp_path / "runs.csv"
+    spec = with_settings(RunSpec("CartPole-v0", "bonn", 0, acquisition_cost=0.5, timesteps=2_000))
+    path = checkpoint_path(results, spec)
+    assert path.parent == tmp_path / "runs.checkpoints"
+    # A checkpoint left by a stopped sweep: the run goes on from it, then the file goes.
+    model, _ = build(**spec.model_kwargs())
+    learn_resumable(model, 2_000, path, every=1e-9, callback=StopAt(1_000))
+    # Marked as if its first part had taken a million seconds: the row's wall time tells it was taken up.
+    payload = pickle.loads(path.read_bytes())
+    path.write_bytes(pickle.dumps({**payload, "elapsed": 1e6}))
+    (row,) = run_sweep([spec], results, workers=1, log=lambda _: None)
+    assert not path.exists()
+    assert int(row["timesteps"]) >= 2_000
+    assert 1e6 < float(row["wall_s"]) < 1e6 + 600
