@@ -13,7 +13,6 @@ back, so that a long sweep stopped mid-run loses at most the time since the last
 from __future__ import annotations
 
 import io
-import os
 import pickle
 import random
 import time
@@ -28,6 +27,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_bonn.common.episodic import EpisodicPolicyGradient
+from sb3_bonn.common.output import write_bytes
 
 
 def _generator_slots(obj: Any, path: str, slots: dict[str, tuple[Any, str]]) -> None:
@@ -114,13 +114,7 @@ def save_checkpoint(model: BaseAlgorithm, path: Path, elapsed: float) -> None:
     buffer = io.BytesIO()
     model.save(buffer)
     payload = {"model": buffer.getvalue(), "random": random_states(model), "elapsed": elapsed}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(path.name + ".partial")
-    with partial.open("wb") as f:
-        pickle.dump(payload, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(partial, path)
+    write_bytes(path, pickle.dumps(payload))
 
 
 def resume(model: BaseAlgorithm, path: Path) -> tuple[BaseAlgorithm, float]:
@@ -208,7 +202,7 @@ def learn_resumable(
     model.learn(
         total_timesteps - model.num_timesteps,
         callback=CallbackList([checkpoint, callback]) if callback is not None else checkpoint,
-        tb_log_name=tb_log_name or type(model).__name__,
+        tb_log_name=tb_log_name,
         reset_num_timesteps=model.num_timesteps == 0,
     )
     return model, before

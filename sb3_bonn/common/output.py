@@ -8,22 +8,22 @@ from pathlib import Path
 from typing import Any
 
 
-def write_text(path: str | Path, text: str) -> Path:
+def write_bytes(path: str | Path, data: bytes) -> Path:
     """
-    Write ``text`` to ``path`` through a temporary file beside it, renamed into place: a reader
+    Write ``data`` to ``path`` through a temporary file beside it, renamed into place: a reader
     (or a stopped run) sees the old file or the new one, never half of one. The folder is made
     if it does not exist.
 
     :param path: the file written.
-    :param text: its whole content.
+    :param data: its whole content.
     :return: the path.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w", newline="") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -31,6 +31,17 @@ def write_text(path: str | Path, text: str) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """
+    Write ``text`` to ``path`` whole, in UTF-8 (:func:`write_bytes`).
+
+    :param path: the file written.
+    :param text: its whole content.
+    :return: the path.
+    """
+    return write_bytes(path, text.encode("utf-8"))
 
 
 def pyplot() -> Any:
