@@ -167,6 +167,19 @@ def test_shipped_hyperparams_cover_cartpole() -> None:
     schedules = {eps: (p.get("cost_delay", 0.0), p["cost_warmup"]) for eps, p in lunar.items()}
     assert schedules == {0.0: (0.0, 0.75), 0.25: (0.25, 0.5)}
     assert (lunar[0.25]["learning_rate"], lunar[0.25]["policy_kwargs"]["n_gru"]) == (0.001, 64)
+    # The noisy rooms: R-PG's standardised advantages and entropy bonus, lambda held at 0 for a third;
+    # neither the noiseless row nor the x = position agent takes them.
+    noisy_rooms = load_hyperparams("bonn", "Rooms3x3-v0", epsilon=0.25)
+    assert (noisy_rooms["n_timesteps"], noisy_rooms["n_envs"], noisy_rooms["cost_delay"]) == (3.6e7, 8, 0.3333)
+    assert (noisy_rooms["normalize_advantage"], noisy_rooms["ent_coef"]) == (True, 0.01)
+    assert noisy_rooms["learning_rate"](0.5) == 0.003
+    noiseless, position = (
+        load_hyperparams("bonn", "Rooms3x3-v0"),
+        load_hyperparams("bonn", "Rooms3x3-v0", epsilon=0.25, low_level=["position"]),
+    )
+    for others in (noiseless, position):
+        assert "normalize_advantage" not in others
+        assert others["cost_delay"] != 0.3333
     for algo in ("bonn", "rpg", "recurrent_ppo"):  # every Table 1 environment has its entry
         for env in ("CartPole-v0", "Rooms3x3-v0", "LunarLander-v3"):
             assert load_hyperparams(algo, env)["n_timesteps"] > 0, (algo, env)

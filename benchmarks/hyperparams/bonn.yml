@@ -85,6 +85,18 @@ Rooms3x3-v0:
       cost_delay: 0.0
       cost_warmup: 0.8
       learning_rate: 0.003
+    # With the action noise every schedule above lost its acquisitions as lambda rose, before the
+    # task was learned. What made R-PG learn there (standardised advantages, a 0.01 entropy bonus,
+    # 8 environments) and lambda held at 0 for the first 12 M of 36 M steps kept them: -17.72 at
+    # 41% obs on seed 0 (the paper -16.3 at 61%; one tuning run, benchmarks/README.md).
+    - when: {epsilon: 0.25, low_level: null}
+      n_timesteps: !!float 3.6e7
+      n_envs: 8
+      normalize_advantage: true
+      ent_coef: 0.01
+      cost_delay: 0.3333
+      cost_warmup: 0.2
+      learning_rate: lin_0.003_from_0.55
 
 # The settings of Rooms3x3-v0 on a 4 M step budget (benchmarks/README.md: the D-BONN runs).
 Rooms2x2-v0:
