@@ -17,24 +17,13 @@ from sb3_bonn_envs.maze import OracleMazeEnv, cell_kind, next_action
 from sb3_bonn_envs.rooms import GOAL_REWARD, HORIZON, ROOM, STEP_REWARD, RoomsEnv
 
 
-def _cells_after_moves(env: RoomsEnv) -> np.ndarray:
-    """
-    The cell each action leads to from each cell, cells numbered row by row over the whole map.
-
-    :param env: the rooms.
-    :return: ``(cells, 4)`` indices.
-    """
-    n = env.size
-    return np.array([[r * n + c for r, c in (env.move((i, j), a) for a in range(4))] for i in range(n) for j in range(n)])
-
-
 def _best_noisy_action(landing: np.ndarray, nxt: np.ndarray, epsilon: float) -> np.ndarray:
     """
     One step of value iteration under the action noise: the best action's expected worth, when
     with probability ``epsilon`` a uniformly random action is carried out instead.
 
     :param landing: ``(..., cells)``: what landing on each cell is worth, its reward included.
-    :param nxt: ``(cells, 4)``: :func:`_cells_after_moves`.
+    :param nxt: ``(cells, 4)``: the cell each action leads to (``RoomsEnv.next_cells``).
     :param epsilon: the action noise.
     :return: ``(..., cells)``: the value of each cell one step further from the time limit.
     """
@@ -55,7 +44,7 @@ def full_knowledge_return(k: int, epsilon: float = 0.0, horizon: int = HORIZON) 
     :return: the expected undiscounted return from the start.
     """
     env = RoomsEnv(k=k, epsilon=epsilon)
-    nxt = _cells_after_moves(env)
+    nxt = env.next_cells
     is_goal = np.eye(len(nxt), dtype=bool)  # (goal, cell)
     value = np.zeros(is_goal.shape)
     for _ in range(horizon):
@@ -85,7 +74,7 @@ def room_tour_return(k: int, epsilon: float = 0.0, horizon: int = HORIZON) -> fl
     :return: the expected undiscounted return from the start, averaged over the goals.
     """
     env = RoomsEnv(k=k, epsilon=epsilon)
-    nxt = _cells_after_moves(env)
+    nxt = env.next_cells
     n_cells, n_rooms = len(nxt), k * k
     room = np.array([(r // ROOM) * k + c // ROOM for r in range(env.size) for c in range(env.size)])
     sets = np.arange(1 << n_rooms)  # the rooms seen, as bits

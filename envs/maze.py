@@ -1,4 +1,4 @@
-"""The oracle maze of the paper's "instructions as options" experiment (Section 5.5)."""
+"""The oracle maze of the paper's "instructions as options" experiment (Section 5.5), single and batched."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from gymnasium import spaces
 from sb3_bonn_envs.noise import check_epsilon, noisy_action
 from sb3_bonn_envs.rendering import RENDER_MODES, check_render_mode, text_to_rgb
 from sb3_bonn_envs.rooms import GOAL_REWARD, MOVES, STEP_REWARD
+from sb3_bonn_envs.vector import BatchedEnv, Info, object_array
 
 NEIGHBOURHOOD = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)])  # the 9 cells, row by row
 
@@ -72,16 +73,81 @@ def bfs_distances(walls: np.ndarray, source: tuple[int, int]) -> np.ndarray:
     return dist
 
 
+def open_moves(walls: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """
+    Which of the four moves (up, down, left, right) lead to a free cell, for a batch of agents.
+
+    :param walls: ``(B, n, n)`` maps, ``True`` on walls.
+    :param rows: ``(B,)`` the agents' rows.
+    :param cols: ``(B,)`` the agents' columns.
+    :return: ``(B, 4)`` booleans.
+    """
+    batch = np.arange(len(rows))[:, None]
+    return ~walls[batch, rows[:, None] + MOVES[:, 0], cols[:, None] + MOVES[:, 1]]
+
+
+def next_actions(distances: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """
+    The first action of a shortest path from each cell, read from the distances to the goal:
+    the neighbour nearest the goal, walls left out, the lowest action on a tie.
+
+    :param distances: ``(B, n, n)`` distances to each goal (:func:`bfs_distances` from it).
+    :param rows: ``(B,)`` the rows the paths start from.
+    :param cols: ``(B,)`` their columns.
+    :return: ``(B,)`` actions.
+    """
+    batch = np.arange(len(rows))[:, None]
+    around = distances[batch, rows[:, None] + MOVES[:, 0], cols[:, None] + MOVES[:, 1]]
+    return np.where(around >= 0, around, np.iinfo(around.dtype).max).argmin(axis=1)  # argmin: the first of the ties
+
+
 def next_action(distances: np.ndarray, cell: tuple[int, int]) -> int:
     """
-    The first action of a shortest path from ``cell``, read from the distances to the goal.
+    The first action of a shortest path from ``cell``, read from the distances to the goal
+    (:func:`next_actions` for one cell).
 
     :param distances: distances to the goal (:func:`bfs_distances` from it).
     :param cell: the cell the path starts from.
     """
-    r, c = cell
-    options = [(distances[r + dr, c + dc], a) for a, (dr, dc) in enumerate(MOVES) if distances[r + dr, c + dc] >= 0]
-    return min(options)[1]
+    return int(next_actions(distances[None], np.array([cell[0]]), np.array([cell[1]]))[0])
+
+
+def observe(
+    walls: np.ndarray, distances: np.ndarray, cells: np.ndarray, goals: np.ndarray
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """
+    The observations of a batch of agents (:class:`OracleMazeEnv`'s ``Dict``): the wall and
+    goal bits of the 9 cells around each, and the planner's instruction, none at the goal.
+
+    :param walls: ``(B, n, n)`` maps, ``True`` on walls.
+    :param distances: ``(B, n, n)`` distances to each goal.
+    :param cells: ``(B, 2)`` the agents' cells.
+    :param goals: ``(B, 2)`` their goals.
+    :return: the observations, ``(B, ...)`` arrays, and ``(B,)`` whether the planner was asked.
+    """
+    rows, cols = cells[:, 0], cells[:, 1]
+    around_rows, around_cols = rows[:, None] + NEIGHBOURHOOD[:, 0], cols[:, None] + NEIGHBOURHOOD[:, 1]
+    wall = walls[np.arange(len(cells))[:, None], around_rows, around_cols]
+    goal = (around_rows == goals[:, :1]) & (around_cols == goals[:, 1:])
+    asked = (cells != goals).any(axis=1)
+    instruction = (next_actions(distances, rows, cols)[:, None] == np.arange(4)) & asked[:, None]
+    surroundings = np.concatenate([wall, goal], axis=1).astype(np.int8)
+    return {"surroundings": surroundings, "instruction": instruction.astype(np.int8)}, asked
+
+
+def new_episode(size: int, rng: np.random.Generator) -> tuple[np.ndarray, tuple[int, int], tuple[int, int], np.ndarray]:
+    """
+    An episode's maze, start and goal (two different rooms), and the distances to the goal
+    that the planner reads its instructions from.
+
+    :param size: rooms per side.
+    :param rng: the episode's generator.
+    :return: the walls, the start, the goal and the distances.
+    """
+    walls = generate_maze(size, rng)
+    rooms = rng.choice(size * size, size=2, replace=False)
+    start, goal = ((2 * int(i // size) + 1, 2 * int(i % size) + 1) for i in rooms)
+    return walls, start, goal, bfs_distances(walls, goal)
 
 
 def plan(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> int:
@@ -96,6 +162,7 @@ def plan(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> in
 
 
 CELL_KINDS = ("junction", "corridor", "bend", "dead end")
+JUNCTION = 3  # open neighbours from which a cell is a junction
 
 
 def cell_kind(walls: np.ndarray, cell: tuple[int, int]) -> str:
@@ -107,13 +174,12 @@ def cell_kind(walls: np.ndarray, cell: tuple[int, int]) -> str:
     :param walls: the map, ``True`` on walls.
     :param cell: a free cell.
     """
-    r, c = cell
-    open_moves = [a for a, (dr, dc) in enumerate(MOVES) if not walls[r + dr, c + dc]]
-    if len(open_moves) >= 3:
+    ways = set(np.flatnonzero(open_moves(walls[None], np.array([cell[0]]), np.array([cell[1]]))[0]).tolist())
+    if len(ways) >= JUNCTION:
         return "junction"
-    if len(open_moves) == 1:
+    if len(ways) == 1:
         return "dead end"
-    return "corridor" if set(open_moves) in ({0, 1}, {2, 3}) else "bend"  # up/down or left/right
+    return "corridor" if ways in ({0, 1}, {2, 3}) else "bend"  # up/down or left/right
 
 
 class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
@@ -187,15 +253,9 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         return cell_kind(self.walls, cell) == "junction"
 
     def _obs(self) -> dict[str, np.ndarray]:
-        r, c = self.cell
-        around = NEIGHBOURHOOD + np.array([r, c])
-        wall = self.walls[around[:, 0], around[:, 1]]
-        goal = np.array([(rr, cc) == self.goal for rr, cc in around])
-        instruction = np.zeros(4, dtype=np.int8)
-        if self.cell != self.goal:
-            instruction[next_action(self.distances, self.cell)] = 1
-            self.planner_calls += 1
-        return {"surroundings": np.concatenate([wall, goal]).astype(np.int8), "instruction": instruction}
+        batch, asked = observe(self.walls[None], self.distances[None], np.array([self.cell]), np.array([self.goal]))
+        self.planner_calls += int(asked[0])
+        return {key: value[0] for key, value in batch.items()}
 
     def _info(self, replaced: bool = False) -> dict[str, Any]:
         return {
@@ -210,10 +270,7 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
-        self.walls = generate_maze(self.size, self.np_random)
-        rooms = self.np_random.choice(self.size * self.size, size=2, replace=False)
-        self.cell, self.goal = ((2 * int(i // self.size) + 1, 2 * int(i % self.size) + 1) for i in rooms)
-        self.distances = bfs_distances(self.walls, self.goal)
+        self.walls, self.cell, self.goal, self.distances = new_episode(self.size, self.np_random)
         self.steps = 0
         self.planner_calls = 0
         return self._obs(), self._info()
@@ -239,3 +296,104 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         marks[self.cell] = "A"
         text = "\n".join("".join(row) for row in marks) + "\n"
         return text if self.render_mode == "ansi" else text_to_rgb(text)
+
+
+class OracleMazeVectorEnv(BatchedEnv):
+    """
+    ## Description
+    ``num_envs`` copies of :class:`OracleMazeEnv` (``gym.make("OracleMaze-v0")``) stepped as
+    numpy arrays in one call: the maps, the distances to the goals, the cells and the goals are
+    ``(num_envs, ...)`` arrays, and a step moves every agent, reads the walls and goals around
+    it and the planner's instruction (the neighbour nearest the goal in the episode's
+    breadth-first distances, :func:`next_actions`) with a few numpy calls whatever the number of
+    copies. Copy ``i`` equals the single environment reset with seed ``s_i`` and stepped with
+    the same actions, step for step (observations, rewards, terminations, truncations, infos),
+    including the episodes after an automatic reset. Only the resets (a new maze, start and goal
+    drawn from the copy's own generator, and one breadth-first search) and the noise draws
+    (``epsilon > 0``) loop over the copies that need them. Episodes end as in gymnasium's
+    ``SyncVectorEnv`` with ``autoreset_mode=AutoresetMode.SAME_STEP`` (:mod:`sb3_bonn_envs.vector`).
+
+    ## Action Space
+    ``MultiDiscrete([4] * num_envs)``: one action of :class:`OracleMazeEnv` per copy.
+
+    ## Observation Space
+    The ``Dict`` of :class:`OracleMazeEnv` with ``(num_envs, ...)`` arrays; the infos ``cell``
+    and ``goal`` (object arrays of tuples), ``junction``, ``planner_calls`` and
+    ``action_replaced``, as ``SyncVectorEnv`` batches the single infos.
+
+    ## Rewards
+    As :class:`OracleMazeEnv`: -1 per step, +20 instead on the step that reaches the goal.
+
+    ## Termination
+    As :class:`OracleMazeEnv`: terminated at the goal, truncated after ``max_steps`` steps (the
+    environment's own limit), and after ``max_episode_steps`` if one is given (as ``gym.make``'s
+    ``TimeLimit`` would add).
+
+    ## Registered Configurations
+    The ``vector_entry_point`` of ``OracleMaze-v0``:
+    ``gym.make_vec("OracleMaze-v0", num_envs=64, vectorization_mode="vector_entry_point")``, or
+    ``sb3_bonn_envs.make_batched("OracleMaze-v0", 64)``.
+
+    :param num_envs: the number of copies.
+    :param size: rooms per side of the maze (>= 2).
+    :param epsilon: probability that an action is replaced by a random one.
+    :param max_steps: the environment's time limit (default: 4 x the number of free cells).
+    :param max_episode_steps: a further time limit, as ``TimeLimit`` (``None``: none).
+    :param render_mode: only ``None``.
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        size: int = 5,
+        epsilon: float = 0.0,
+        max_steps: int | None = None,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        self.maze = OracleMazeEnv(size=size, epsilon=epsilon, max_steps=max_steps)  # the settings, checked
+        super().__init__(
+            num_envs, self.maze.observation_space, self.maze.action_space, epsilon, max_episode_steps, render_mode
+        )
+        n = 2 * self.maze.size + 1
+        self.walls = np.ones((self.num_envs, n, n), dtype=bool)
+        self.distances = np.full((self.num_envs, n, n), -1, dtype=np.int64)
+        self.cells = np.ones((self.num_envs, 2), dtype=np.int64)
+        self.goals = np.ones((self.num_envs, 2), dtype=np.int64)
+        self.steps = np.zeros(self.num_envs, dtype=np.int64)
+        self.planner_calls = np.zeros(self.num_envs, dtype=np.int64)
+        self._cell_tuples = object_array([divmod(i, n) for i in range(n * n)])  # the infos' cells
+
+    def _reset_copies(self, rows: np.ndarray, options: dict[str, Any] | None) -> None:
+        for i in rows:
+            self.walls[i], self.cells[i], self.goals[i], self.distances[i] = new_episode(self.maze.size, self._rngs[i])
+        self.steps[rows] = 0
+        self.planner_calls[rows] = 0
+        self._count_planner_calls(rows)
+
+    def _count_planner_calls(self, rows: np.ndarray | slice) -> None:
+        # The single environment asks its planner whenever it makes an observation off the goal.
+        self.planner_calls[rows] += (self.cells[rows] != self.goals[rows]).any(axis=1)
+
+    def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        target = self.cells + MOVES[actions]
+        free = ~self.walls[np.arange(self.num_envs), target[:, 0], target[:, 1]]
+        self.cells = np.where(free[:, None], target, self.cells)
+        self.steps += 1
+        reached = (self.cells == self.goals).all(axis=1)
+        truncated = (self.steps >= self.maze.max_steps) & ~reached
+        self._count_planner_calls(slice(None))
+        return np.where(reached, GOAL_REWARD, STEP_REWARD), reached, truncated
+
+    def _observe(self, rows: np.ndarray | slice) -> dict[str, np.ndarray]:
+        return observe(self.walls[rows], self.distances[rows], self.cells[rows], self.goals[rows])[0]
+
+    def _infos(self, rows: np.ndarray | slice, replaced: np.ndarray | None) -> Info:
+        cells, goals, n = self.cells[rows], self.goals[rows], self.walls.shape[1]
+        return {
+            "cell": self._cell_tuples[cells[:, 0] * n + cells[:, 1]],
+            "goal": self._cell_tuples[goals[:, 0] * n + goals[:, 1]],
+            "junction": open_moves(self.walls[rows], cells[:, 0], cells[:, 1]).sum(axis=1) >= JUNCTION,
+            "planner_calls": self.planner_calls[rows].copy(),
+            "action_replaced": np.zeros(len(cells), dtype=bool) if replaced is None else replaced[rows],
+        }

@@ -30,3 +30,28 @@ def noisy_action(rng: np.random.Generator, action: int, n_actions: int, epsilon:
     if epsilon > 0.0 and rng.random() < epsilon:
         return int(rng.integers(n_actions)), True
     return int(action), False
+
+
+def noisy_actions(
+    rngs: list[np.random.Generator], actions: np.ndarray, n_actions: int, epsilon: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    :func:`noisy_action` for a batch of copies, copy ``i`` drawing from ``rngs[i]``.
+
+    Each copy draws from its own generator, in the order the single environment does, so that a
+    batched environment equals its single copies step for step: the draws cannot be one numpy
+    call, and at ``epsilon = 0`` there are none.
+
+    :param rngs: one generator per copy.
+    :param actions: ``(B,)`` actions chosen.
+    :param n_actions: the number of actions.
+    :param epsilon: the probability of the replacement.
+    :return: ``(B,)`` actions carried out and ``(B,)`` whether each was drawn at random.
+    """
+    replaced = np.zeros(len(actions), dtype=bool)
+    if epsilon == 0.0:
+        return actions, replaced
+    carried_out = actions.copy()
+    for i, rng in enumerate(rngs):
+        carried_out[i], replaced[i] = noisy_action(rng, int(actions[i]), n_actions, epsilon)
+    return carried_out, replaced
