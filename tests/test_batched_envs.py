@@ -1,5 +1,6 @@
 """The batched environments against gymnasium's SyncVectorEnv of their single environments."""
 
+import functools
 from typing import Any
 
 import gymnasium as gym
@@ -8,7 +9,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import sb3_bonn  # noqa: F401  (registers the environments)
-from sb3_bonn import ActionNoiseWrapper
+from sb3_bonn.zoo import make_env_source
 from sb3_bonn_envs import (
     BATCHED,
     CONFIGURATIONS,
@@ -27,12 +28,10 @@ CASES = [("Rooms2x2-v0", 5, 700), ("OracleMaze-v0", 5, 500), ("CartPole-v0", 6, 
 
 
 def sync_env(env_id: str, num_envs: int, epsilon: float) -> gym.vector.VectorEnv:
-    """The reference: gymnasium's SyncVectorEnv of the single environment, SAME_STEP autoreset."""
-    vector_kwargs = {"autoreset_mode": AutoresetMode.SAME_STEP}
-    if env_id.startswith("CartPole"):
-        wrappers = [lambda env: ActionNoiseWrapper(env, epsilon)] if epsilon > 0 else None
-        return gym.make_vec(env_id, num_envs, vectorization_mode="sync", vector_kwargs=vector_kwargs, wrappers=wrappers)
-    return gym.make_vec(env_id, num_envs, vectorization_mode="sync", vector_kwargs=vector_kwargs, epsilon=epsilon)
+    """The reference: gymnasium's SyncVectorEnv of the single environment (its noise as training has it), SAME_STEP."""
+    source = make_env_source(env_id, epsilon)
+    make = functools.partial(gym.make, source) if isinstance(source, str) else source
+    return gym.vector.SyncVectorEnv([make] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
 
 
 def assert_same(a: Any, b: Any, where: str = "") -> None:
@@ -74,18 +73,9 @@ def actions_for(env_id: str, obs: Any, rng: np.random.Generator) -> np.ndarray:
     return np.where(np.arange(len(obs)) % 2 == 0, balance, random)
 
 
-@pytest.mark.parametrize("epsilon", [0.0, 0.25])
-@pytest.mark.parametrize(("env_id", "num_envs", "steps"), CASES)
-def test_batched_equals_sync_vector_env_step_for_step(env_id: str, num_envs: int, steps: int, epsilon: float) -> None:
-    seeds = [7 + 3 * i for i in range(num_envs)]
-    reference, batched = sync_env(env_id, num_envs, epsilon), make_batched(env_id, num_envs, epsilon=epsilon)
-    assert batched is not None
-    assert batched.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-    assert (batched.single_observation_space, batched.single_action_space) == (
-        reference.single_observation_space,
-        reference.single_action_space,
-    )
-    assert (batched.observation_space, batched.action_space) == (reference.observation_space, reference.action_space)
+def run_both(env_id: str, reference: gym.vector.VectorEnv, batched: gym.vector.VectorEnv, steps: int) -> dict[str, int]:
+    """Reset both on the same seeds, step both with the same actions, and assert every return the same."""
+    seeds = [7 + 3 * i for i in range(reference.num_envs)]
     expected, got = reference.reset(seed=seeds), batched.reset(seed=seeds)
     assert_same(expected, got, "reset")
     rng = np.random.default_rng(ACTION_SEED)
@@ -97,10 +87,33 @@ def test_batched_equals_sync_vector_env_step_for_step(env_id: str, num_envs: int
         ends["terminated"] += int(expected[2].sum())
         ends["truncated"] += int(expected[3].sum())
         ends["replaced"] += int(expected[4].get("action_replaced", np.zeros(1)).sum())
+    return ends
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.25])
+@pytest.mark.parametrize(("env_id", "num_envs", "steps"), CASES)
+def test_batched_equals_sync_vector_env_step_for_step(env_id: str, num_envs: int, steps: int, epsilon: float) -> None:
+    reference, batched = sync_env(env_id, num_envs, epsilon), make_batched(env_id, num_envs, epsilon=epsilon)
+    assert batched is not None
+    assert batched.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert (batched.single_observation_space, batched.single_action_space) == (
+        reference.single_observation_space,
+        reference.single_action_space,
+    )
+    assert (batched.observation_space, batched.action_space) == (reference.observation_space, reference.action_space)
+    ends = run_both(env_id, reference, batched, steps)
     # The run crossed what it is meant to check: both ends of an episode, and noise only with epsilon.
     assert ends["terminated"] >= 3, ends
     assert ends["truncated"] >= 2, ends
     assert (ends["replaced"] > 0) == (epsilon > 0), ends
+
+
+def test_cartpole_sutton_barto_reward() -> None:
+    make = functools.partial(gym.make, "CartPole-v0", sutton_barto_reward=True)
+    reference = gym.vector.SyncVectorEnv([make] * 4, autoreset_mode=AutoresetMode.SAME_STEP)
+    ends = run_both("CartPole-v0", reference, make_batched("CartPole-v0", 4, sutton_barto_reward=True), 450)
+    assert ends["terminated"] >= 3, ends
+    assert ends["truncated"] >= 2, ends
 
 
 def test_one_seed_means_consecutive_seeds_and_none_continues() -> None:
