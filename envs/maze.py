@@ -34,12 +34,12 @@ def generate_maze(size: int, rng: np.random.Generator) -> np.ndarray:
     n = 2 * size + 1
     walls = np.ones((n, n), dtype=bool)
     walls[1::2, 1::2] = False  # the rooms
-    parent = np.arange(size * size)
+    parent = list(range(size * size))  # Python lists: a reset of the batched maze waits on these loops
 
     def root(i: int) -> int:
         while parent[i] != i:
             parent[i] = parent[parent[i]]  # path halving
-            i = int(parent[i])
+            i = parent[i]
         return i
 
     edges = [(r, c, r + dr, c + dc) for r in range(size) for c in range(size) for dr, dc in ((0, 1), (1, 0))]
@@ -60,17 +60,23 @@ def bfs_distances(walls: np.ndarray, source: tuple[int, int]) -> np.ndarray:
     :param walls: the map, ``True`` on walls.
     :param source: the cell the distances are from.
     """
-    dist = np.full(walls.shape, -1, dtype=np.int64)
-    dist[source] = 0
-    queue = deque([source])
+    # Over flat Python lists, several times faster than numpy's element access; the map's border
+    # is wall, so no move leaves it.
+    width = walls.shape[1]
+    free = (~walls).ravel().tolist()
+    offsets = [int(dr) * width + int(dc) for dr, dc in MOVES]
+    dist = [-1] * len(free)
+    start = source[0] * width + source[1]
+    dist[start] = 0
+    queue = deque([start])
     while queue:
-        r, c = queue.popleft()
-        for dr, dc in MOVES:
-            nr, nc = r + dr, c + dc
-            if not walls[nr, nc] and dist[nr, nc] < 0:
-                dist[nr, nc] = dist[r, c] + 1
-                queue.append((nr, nc))
-    return dist
+        i = queue.popleft()
+        for offset in offsets:
+            j = i + offset
+            if free[j] and dist[j] < 0:
+                dist[j] = dist[i] + 1
+                queue.append(j)
+    return np.array(dist, dtype=np.int64).reshape(walls.shape)
 
 
 def open_moves(walls: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -112,6 +118,16 @@ def next_action(distances: np.ndarray, cell: tuple[int, int]) -> int:
     return int(next_actions(distances[None], np.array([cell[0]]), np.array([cell[1]]))[0])
 
 
+def planner_asked(cells: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """
+    Whether an observation asks the planner: everywhere but at the goal.
+
+    :param cells: ``(B, 2)`` the agents' cells.
+    :param goals: ``(B, 2)`` their goals.
+    """
+    return (cells != goals).any(axis=1)
+
+
 def observe(
     walls: np.ndarray, distances: np.ndarray, cells: np.ndarray, goals: np.ndarray
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -129,7 +145,7 @@ def observe(
     around_rows, around_cols = rows[:, None] + NEIGHBOURHOOD[:, 0], cols[:, None] + NEIGHBOURHOOD[:, 1]
     wall = walls[np.arange(len(cells))[:, None], around_rows, around_cols]
     goal = (around_rows == goals[:, :1]) & (around_cols == goals[:, 1:])
-    asked = (cells != goals).any(axis=1)
+    asked = planner_asked(cells, goals)
     instruction = (next_actions(distances, rows, cols)[:, None] == np.arange(4)) & asked[:, None]
     surroundings = np.concatenate([wall, goal], axis=1).astype(np.int8)
     return {"surroundings": surroundings, "instruction": instruction.astype(np.int8)}, asked
@@ -372,8 +388,8 @@ class OracleMazeVectorEnv(BatchedEnv):
         self._count_planner_calls(rows)
 
     def _count_planner_calls(self, rows: np.ndarray | slice) -> None:
-        # The single environment asks its planner whenever it makes an observation off the goal.
-        self.planner_calls[rows] += (self.cells[rows] != self.goals[rows]).any(axis=1)
+        # The single environment counts the calls as it makes its observations.
+        self.planner_calls[rows] += planner_asked(self.cells[rows], self.goals[rows])
 
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         target = self.cells + MOVES[actions]

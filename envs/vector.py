@@ -19,7 +19,7 @@ The registered time limit is applied as ``TimeLimit`` applies it: truncated afte
 
 from __future__ import annotations
 
-from abc import abstractmethod
+from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
@@ -69,7 +69,7 @@ def object_array(items: list[Any]) -> np.ndarray:
     return array
 
 
-class BatchedEnv(VectorEnv):
+class BatchedEnv(VectorEnv, ABC):
     """
     The shared part of the batched environments: seeding, the action check, the action noise,
     the time limit and the SAME_STEP autoreset with its infos. A subclass holds the copies'
@@ -100,6 +100,8 @@ class BatchedEnv(VectorEnv):
             raise ValueError(f"num_envs is the number of copies and must be an integer >= 1, got {num_envs!r}")
         if max_episode_steps is not None and (int(max_episode_steps) != max_episode_steps or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got {max_episode_steps!r}")
+        if not isinstance(single_action_space, spaces.Discrete):
+            raise TypeError(f"a batched environment takes Discrete actions, got {single_action_space}")
         if render_mode is not None:
             raise ValueError(f"a batched environment is not rendered: render_mode must be None, got {render_mode!r}")
         self.num_envs = int(num_envs)
