@@ -12,15 +12,16 @@ hyperparameters of each environment.
     python benchmarks/envs_speed.py --envs CartPole-v0 Rooms3x3-v0 --n-envs 8 32 --timesteps 200000 --rounds 2
 
 ``--measure steps`` steps each environment with uniformly random actions (seeded) for
-``--seconds`` per measurement: the batched one (``sb3_bonn_envs.make_batched``) and the
+``--seconds`` of CPU time per measurement: the batched one (``sb3_bonn_envs.make_batched``) and the
 ``SyncVectorEnv`` of its single environment with the same SAME_STEP autoreset, the action
 noise made as training makes it (``sb3_bonn.zoo.make_env_source``), and on CartPole without
 noise gymnasium's own vector CartPole (``vector_entry_point``, NEXT_STEP autoreset: the
-ceiling); each ratio is to the ``SyncVectorEnv`` measured in the same round, the median over
-the interleaved rounds.
+ceiling). Steps/s are given by wall time and by the process's CPU time (on a shared machine
+the wall time counts the waits for a core too); each ratio is to the ``SyncVectorEnv`` measured
+in the same round, the median over the interleaved rounds.
 
     python benchmarks/envs_speed.py --measure steps --envs CartPole-v0 Rooms3x3-v0 OracleMaze-v0 \
-        --n-envs 8 32 128 256 --epsilon 0 0.25 --rounds 3 --seconds 1
+        --n-envs 8 32 128 256 --epsilon 0 0.25 --rounds 3 --seconds 0.5
 """
 
 from __future__ import annotations
@@ -61,23 +62,25 @@ def updates_per_second(env_id: str, n_envs: int, timesteps: int) -> tuple[float,
     return model._n_updates / wall, model.num_timesteps / model._n_updates
 
 
-def steps_per_second(env: VectorEnv, seconds: float, seed: int = 0) -> float:
+def steps_per_second(env: VectorEnv, seconds: float, seed: int = 0) -> tuple[float, float]:
     """
-    Environment steps per second (copies x calls) of ``env`` under uniformly random actions.
+    Environment steps (copies x calls) per second of wall time and per second of this process's
+    CPU time, of ``env`` under uniformly random actions. On a shared machine the wall time
+    counts the waits for a core as well; the CPU time does not.
 
     :param env: the vector environment.
-    :param seconds: how long to step it.
+    :param seconds: how long to step it, in CPU time (a shared machine stretches the wall time).
     :param seed: the seed of the reset and of the actions.
     """
     env.reset(seed=seed)
     actions = np.random.default_rng(seed).integers(env.single_action_space.n, size=(512, env.num_envs))
-    calls, start = 0, time.perf_counter()
-    while calls < 10 or time.perf_counter() - start < seconds:
+    calls, start, cpu = 0, time.perf_counter(), time.process_time()
+    while calls < 10 or time.process_time() - cpu < seconds:
         env.step(actions[calls % len(actions)])
         calls += 1
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     env.close()
-    return calls * env.num_envs / wall
+    return calls * env.num_envs / wall, calls * env.num_envs / cpu
 
 
 def step_peers(env_id: str, n_envs: int, epsilon: float) -> dict[str, Callable[[], VectorEnv]]:
@@ -100,6 +103,22 @@ def step_peers(env_id: str, n_envs: int, epsilon: float) -> dict[str, Callable[[
     return peers
 
 
+def step_summary(values: list[tuple[float, float]], sync: list[tuple[float, float]]) -> dict:
+    """
+    The rounds of one peer: its steps/s by wall and CPU time, and the median ratios to the
+    ``SyncVectorEnv`` of the same rounds.
+
+    :param values: the peer's (wall, cpu) steps/s, one pair a round.
+    :param sync: the ``SyncVectorEnv``'s, the same rounds.
+    """
+    summary: dict = {}
+    for k, clock in enumerate(("wall", "cpu")):
+        summary[f"steps_per_s_{clock}"] = [round(v[k]) for v in values]
+        ratios = [v[k] / s[k] for v, s in zip(values, sync, strict=True)]
+        summary[f"median_ratio_to_sync_{clock}"] = round(statistics.median(ratios), 2)
+    return summary
+
+
 def measure_steps(args: argparse.Namespace) -> dict:
     """
     Steps per second of every peer at every number of copies, in interleaved rounds.
@@ -113,25 +132,16 @@ def measure_steps(args: argparse.Namespace) -> dict:
                 raise SystemExit(f"{env_id} has no batched form")
             rows = results.setdefault(f"{env_id} eps {epsilon}", {})
             for n in args.n_envs:
-                rounds: dict[str, list[float]] = {}
+                rounds: dict[str, list[tuple[float, float]]] = {}
                 for r in range(args.rounds):
                     for name, build in step_peers(env_id, n, epsilon).items():
                         rounds.setdefault(name, []).append(steps_per_second(build(), args.seconds, seed=r))
                     print(
-                        f"{env_id} eps {epsilon} n_envs={n} round {r + 1}: "
-                        + ", ".join(f"{k} {v[-1]:,.0f}" for k, v in rounds.items())
-                        + " steps/s",
+                        f"{env_id} eps {epsilon} n_envs={n} round {r + 1} (steps/s wall, cpu): "
+                        + ", ".join(f"{k} {v[-1][0]:,.0f} {v[-1][1]:,.0f}" for k, v in rounds.items()),
                         flush=True,
                     )
-                rows[str(n)] = {
-                    name: {
-                        "steps_per_s": [round(v) for v in values],
-                        "median_ratio_to_sync": round(
-                            statistics.median(v / s for v, s in zip(values, rounds["sync"], strict=True)), 2
-                        ),
-                    }
-                    for name, values in rounds.items()
-                }
+                rows[str(n)] = {name: step_summary(values, rounds["sync"]) for name, values in rounds.items()}
     return results
 
 
@@ -171,7 +181,7 @@ def main() -> None:
     parser.add_argument("--base", type=count(1), default=8, help="updates: the number of environments the ratios are to")
     parser.add_argument("--timesteps", type=step_count, default=200_000, help="updates: the steps of each run")
     parser.add_argument("--epsilon", nargs="+", type=float, default=[0.0], help="steps: the action noise levels")
-    parser.add_argument("--seconds", type=float, default=1.0, help="steps: how long each measurement steps")
+    parser.add_argument("--seconds", type=float, default=0.5, help="steps: the CPU seconds each measurement steps")
     parser.add_argument("--rounds", type=count(1), default=2)
     parser.add_argument("--out", default=None, help="default: results/envs_speed.json, or envs_speed_steps.json")
     args = parser.parse_args()

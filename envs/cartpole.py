@@ -96,17 +96,14 @@ class CartPoleVectorEnv(BatchedEnv):
             p.length * (4.0 / 3.0 - p.masspole * np.square(costheta) / p.total_mass)
         )
         xacc = temp - p.polemass_length * thetaacc * costheta / p.total_mass
-        x = x + p.tau * x_dot
-        x_dot = x_dot + p.tau * xacc
-        theta = theta + p.tau * theta_dot
-        theta_dot = theta_dot + p.tau * thetaacc
-        self.state = np.stack((x, x_dot, theta, theta_dot))
-        terminated = (
-            (x < -p.x_threshold)
-            | (x > p.x_threshold)
-            | (theta < -p.theta_threshold_radians)
-            | (theta > p.theta_threshold_radians)
-        )
+        state = np.empty_like(self.state)
+        state[0] = x = x + p.tau * x_dot
+        state[1] = x_dot + p.tau * xacc
+        state[2] = theta = theta + p.tau * theta_dot
+        state[3] = theta_dot + p.tau * thetaacc
+        self.state = state
+        # x < -threshold or x > threshold, as CartPoleEnv tests it: the same for every float.
+        terminated = (np.abs(x) > p.x_threshold) | (np.abs(theta) > p.theta_threshold_radians)
         rewards = np.where(terminated, -1.0, 0.0) if self.sutton_barto_reward else np.ones(self.num_envs)
         return rewards, terminated, np.zeros(self.num_envs, dtype=bool)
 

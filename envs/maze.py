@@ -79,6 +79,22 @@ def bfs_distances(walls: np.ndarray, source: tuple[int, int]) -> np.ndarray:
     return np.array(dist, dtype=np.int64).reshape(walls.shape)
 
 
+def around(grids: np.ndarray, rows: np.ndarray, cols: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """
+    ``grids[b, rows[b] + dr, cols[b] + dc]`` for every ``(dr, dc)`` of ``offsets``: what a batch
+    of agents reads around it in its own map.
+
+    :param grids: ``(B, n, n)`` maps (walls or distances).
+    :param rows: ``(B,)`` the agents' rows.
+    :param cols: ``(B,)`` the agents' columns.
+    :param offsets: ``(k, 2)`` the cells read, relative to the agent's.
+    :return: ``(B, k)`` values.
+    """
+    count, height, width = grids.shape
+    at = (np.arange(count) * (height * width) + rows * width + cols)[:, None] + (offsets[:, 0] * width + offsets[:, 1])
+    return grids.reshape(-1).take(at)  # one flat gather: several times faster than indexing by three arrays
+
+
 def open_moves(walls: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """
     Which of the four moves (up, down, left, right) lead to a free cell, for a batch of agents.
@@ -88,8 +104,7 @@ def open_moves(walls: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndar
     :param cols: ``(B,)`` the agents' columns.
     :return: ``(B, 4)`` booleans.
     """
-    batch = np.arange(len(rows))[:, None]
-    return ~walls[batch, rows[:, None] + MOVES[:, 0], cols[:, None] + MOVES[:, 1]]
+    return ~around(walls, rows, cols, MOVES)
 
 
 def next_actions(distances: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -102,9 +117,8 @@ def next_actions(distances: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> n
     :param cols: ``(B,)`` their columns.
     :return: ``(B,)`` actions.
     """
-    batch = np.arange(len(rows))[:, None]
-    around = distances[batch, rows[:, None] + MOVES[:, 0], cols[:, None] + MOVES[:, 1]]
-    return np.where(around >= 0, around, np.iinfo(around.dtype).max).argmin(axis=1)  # argmin: the first of the ties
+    near = around(distances, rows, cols, MOVES)
+    return np.where(near >= 0, near, np.iinfo(near.dtype).max).argmin(axis=1)  # argmin: the first of the ties
 
 
 def next_action(distances: np.ndarray, cell: tuple[int, int]) -> int:
@@ -142,9 +156,9 @@ def observe(
     :return: the observations, ``(B, ...)`` arrays, and ``(B,)`` whether the planner was asked.
     """
     rows, cols = cells[:, 0], cells[:, 1]
-    around_rows, around_cols = rows[:, None] + NEIGHBOURHOOD[:, 0], cols[:, None] + NEIGHBOURHOOD[:, 1]
-    wall = walls[np.arange(len(cells))[:, None], around_rows, around_cols]
-    goal = (around_rows == goals[:, :1]) & (around_cols == goals[:, 1:])
+    wall = around(walls, rows, cols, NEIGHBOURHOOD)
+    to_goal = goals - cells
+    goal = (NEIGHBOURHOOD[:, 0] == to_goal[:, :1]) & (NEIGHBOURHOOD[:, 1] == to_goal[:, 1:])
     asked = planner_asked(cells, goals)
     instruction = (next_actions(distances, rows, cols)[:, None] == np.arange(4)) & asked[:, None]
     surroundings = np.concatenate([wall, goal], axis=1).astype(np.int8)

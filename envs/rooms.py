@@ -149,18 +149,19 @@ class RoomsEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     def observe(self, cells: np.ndarray | int, goals: np.ndarray | int) -> dict[str, np.ndarray]:
         """
         The observations of agents on ``cells`` with their goals on ``goals`` (cell numbers,
-        :meth:`cell_index`): ``(len(cells), ...)`` arrays for arrays of cells; for one cell,
-        views of the tables (copy them before handing them out).
+        :meth:`cell_index`): ``(len(cells), ...)`` arrays for arrays of cells, one observation
+        for one cell.
 
         :param cells: the agents' cells.
         :param goals: their goals' cells.
         """
         room, goal = self._room[cells], self._local[goals]
         hidden = self._room[goals] != room  # the goal shows only in the agent's room
+        # take, not fancy indexing: numpy gathers rows of 25 bytes ten times faster so.
         return {
-            "position": self._one_hot[self._local[cells]],
-            "doors": self._room_doors[room],
-            "goal": self._one_hot[goal + hidden * (NO_GOAL - goal)],
+            "position": self._one_hot.take(self._local[cells], axis=0),
+            "doors": self._room_doors.take(room, axis=0),
+            "goal": self._one_hot.take(goal + hidden * (NO_GOAL - goal), axis=0),
         }
 
     @staticmethod
@@ -173,8 +174,7 @@ class RoomsEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         return (cell[0] % ROOM) * ROOM + cell[1] % ROOM
 
     def _obs(self) -> dict[str, np.ndarray]:
-        views = self.observe(self.cell_index(self.cell), self.cell_index(self.goal))
-        return {key: value.copy() for key, value in views.items()}
+        return self.observe(self.cell_index(self.cell), self.cell_index(self.goal))
 
     def _info(self, replaced: bool = False) -> dict[str, Any]:
         return {"cell": self.cell, "room": self.room_of(self.cell), "goal": self.goal, "action_replaced": replaced}

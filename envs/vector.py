@@ -49,6 +49,9 @@ def add_infos(infos: dict[str, Any], values: Info, rows: np.ndarray, num_envs: i
     if len(rows) == 0:  # no copy has these infos: no key, as no _add_info call would make one
         return infos
     for key, value in values.items():
+        if len(rows) == num_envs and key not in infos:  # every copy: the values are the array
+            infos[key], infos[f"_{key}"] = value, np.ones(num_envs, dtype=bool)
+            continue
         if key not in infos:
             shape = (num_envs, *value.shape[1:])
             infos[key] = np.full(shape, None, dtype=object) if value.dtype == object else np.zeros(shape, value.dtype)
@@ -209,13 +212,13 @@ class BatchedEnv(VectorEnv, ABC):
         if array.dtype.kind not in "iu":
             raise TypeError(f"actions must be integers, got dtype {array.dtype}")
         n, start = int(self.single_action_space.n), int(self.single_action_space.start)
-        outside = (array < start) | (array >= start + n)
-        if outside.any():
+        if array.min() < start or array.max() >= start + n:
+            outside = (array < start) | (array >= start + n)
             raise ValueError(
                 f"actions must be in [{start}, {start + n}) ({self.single_action_space}), "
                 f"got {array[outside][:5].tolist()} at copies {np.flatnonzero(outside)[:5].tolist()}"
             )
-        return array.astype(np.int64) - start
+        return array.astype(np.int64) - start if start else array.astype(np.int64, copy=False)
 
     def step(self, actions: Any) -> tuple[Observation, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """
