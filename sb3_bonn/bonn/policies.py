@@ -6,10 +6,12 @@ from typing import Any, Literal
 
 import numpy as np
 import torch as th
+import torch.nn.functional as F
 from gymnasium import spaces
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
+from sb3_bonn.common import kernels as K
 from sb3_bonn.common.distributions import (
     bernoulli_log_prob,
     bernoulli_log_prob_entropy,
@@ -18,7 +20,7 @@ from sb3_bonn.common.distributions import (
     sample_bernoulli,
     sample_categorical,
 )
-from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, RecurrentState, TensorObs
+from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, PolicyKernel, RecurrentState, TensorObs
 
 OptionModel = Literal["gru", "linear"]
 Gate = Literal["learned", "coin", "periodic"]
@@ -84,6 +86,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     :param use_sde: must be False.
     :param optimizer_class: the optimizer (Adam in the paper).
     :param optimizer_kwargs: its keyword arguments.
+    :param fast: the fast path's numpy kernels (:class:`BonnKernel` and
+        :func:`sb3_bonn.common.kernels.recurrence`) on a CPU device; ``False``: the torch reference.
     """
 
     def __init__(
@@ -101,6 +105,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         use_sde: bool = False,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        fast: bool = True,
     ) -> None:
         if not (
             isinstance(observation_space, spaces.Dict)
@@ -131,6 +136,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             use_sde=use_sde,
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
+            fast=fast,
         )
         self.n_x, self.n_y, self.n_gru = n_x, n_y, n_gru
         self.option_model = option_model
@@ -176,6 +182,9 @@ class BonnPolicy(EpisodicRecurrentPolicy):
 
     def acquisitions(self, actions: np.ndarray) -> np.ndarray:
         return actions[..., 0].astype(np.float64)
+
+    def numpy_kernel(self) -> BonnKernel:
+        return BonnKernel(self)
 
     # One home for each part of the model, used step by step when acting and over whole
     # episodes when learning.
@@ -233,28 +242,30 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         }
 
     def step(
-        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False
+        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False, uniforms: th.Tensor | None = None
     ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
         assert isinstance(obs, dict)
+        # The draws' columns: sigma, the D-BONN index, the action (as BonnKernel takes them).
+        u_sigma, u_index, u_action = (None, None, None) if uniforms is None else uniforms.unbind(-1)
         h_prev, o_last, counters = state
         x_repr = self.x_net(obs["x"].float())
         y_repr = self.y_net(obs["y"].float())
         acq_logit = self._acquisition_logit(self._decision_inputs(h_prev, x_repr), counters[:, 1].long())
-        sigma = sample_bernoulli(acq_logit, deterministic)
+        sigma = sample_bernoulli(acq_logit, deterministic, u_sigma)
         log_p = bernoulli_log_prob(acq_logit, sigma)
         current = counters[:, 0].long()
         if self.n_options is None:
             option = self._option(x_repr, y_repr, o_last)
         else:
             scores = self._option_scores(x_repr, y_repr)
-            index = sample_categorical(scores, deterministic)
+            index = sample_categorical(scores, deterministic, u_index)
             log_p_index = categorical_log_prob(scores, index)
             log_p = log_p + sigma * log_p_index
             option = self.option_embeddings[index]
             current = th.where(sigma.bool(), index + 1, current)
         h, o_last = self._transition(x_repr, option, h_prev, o_last, sigma)
         logits = self.action_net(h)
-        action = sample_categorical(logits, deterministic)
+        action = sample_categorical(logits, deterministic, u_action)
         log_p_action = categorical_log_prob(logits, action)
         columns = [sigma, action] if self.n_options is None else [sigma, action, current - 1]
         counters = th.stack([current.float(), counters[:, 1] + 1], dim=-1)
@@ -275,27 +286,58 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             h, _ = self._transition(self.x_net(obs["x"].float()), state[1], state[0], state[1], th.zeros(len(state[0])))
             return th.softmax(self.action_net(h), dim=-1)
 
+    def _actor_states(
+        self, x_repr: th.Tensor, y_repr: th.Tensor, sigma: th.Tensor, options: th.Tensor | None
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """
+        ``h_{t-1}`` and ``h_t`` over a padded batch ``(T, B, N_gru)`` from the initial state: the
+        actor model's recurrence, through the fast path's one-node BPTT
+        (:func:`sb3_bonn.common.kernels.recurrence`) or step by step in torch (the reference).
+
+        :param x_repr: ``(T, B, N_x)``.
+        :param y_repr: ``(T, B, N_y)``.
+        :param sigma: ``(T, B)`` acquisitions.
+        :param options: D-BONN's embeddings of the recorded indices ``(T, B, N_gru)``, else ``None``.
+        """
+        if self.uses_kernels:
+            if options is None and self.option_model == "gru":
+                assert isinstance(self.option_net, nn.GRUCell)
+                option_in = th.cat([x_repr, y_repr], dim=-1)
+                gi_opt = F.linear(option_in, self.option_net.weight_ih, self.option_net.bias_ih)
+                h_seq = K.recurrence(sigma, self._gru_input(x_repr), self.actor_gru, gi_opt, self.option_net)
+            else:
+                given = options if options is not None else self.option_net(th.cat([x_repr, y_repr], dim=-1))
+                h_seq = K.recurrence(sigma, self._gru_input(x_repr), self.actor_gru, given)
+            return th.cat([th.zeros_like(h_seq[:1]), h_seq[:-1]]), h_seq
+        h, o_last, _ = self.initial_state(sigma.shape[1])
+        h_prev_seq, h_seq_list = [], []
+        for t in range(sigma.shape[0]):
+            h_prev_seq.append(h)
+            option = options[t] if options is not None else self._option(x_repr[t], y_repr[t], o_last)
+            h, o_last = self._transition(x_repr[t], option, h, o_last, sigma[t])
+            h_seq_list.append(h)
+        return th.stack(h_prev_seq), th.stack(h_seq_list)
+
+    def _gru_input(self, x_repr: th.Tensor) -> th.Tensor:
+        """The actor GRU's input part ``W_i x_t + b_i``, for the whole batch in one call."""
+        return F.linear(x_repr, self.actor_gru.weight_ih, self.actor_gru.bias_ih)
+
     def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
         assert isinstance(obs, dict)
         x_repr = self.x_net(obs["x"].float())
         y_repr = self.y_net(obs["y"].float())
         sigma = actions[..., 0]
-        h, o_last, _ = self.initial_state(actions.shape[1])
+        options = None
         if self.n_options is not None:
             # The index column holds the current option; on acquisition steps, the one just drawn.
             index = actions[..., 2].clamp(min=0)
             options = self.option_embeddings[index]
-        h_prev_seq, h_seq = [], []
-        for t in range(actions.shape[0]):
-            h_prev_seq.append(h)
-            option = options[t] if self.n_options is not None else self._option(x_repr[t], y_repr[t], o_last)
-            h, o_last = self._transition(x_repr[t], option, h, o_last, sigma[t])
-            h_seq.append(h)
+        h_prev_seq, h_seq = self._actor_states(x_repr, y_repr, sigma, options)
         # The decisions given the states are batched over the whole episode after the recurrence.
-        decision_in = self._decision_inputs(th.stack(h_prev_seq), x_repr)
+        decision_in = self._decision_inputs(h_prev_seq, x_repr)
         steps = th.arange(actions.shape[0], device=actions.device).unsqueeze(-1)
         log_p_sigma, ent_sigma = bernoulli_log_prob_entropy(self._acquisition_logit(decision_in, steps), sigma)
-        log_p_action, ent_action = categorical_log_prob_entropy(self.action_net(th.stack(h_seq)), actions[..., 1])
+        log_p_action, ent_action = categorical_log_prob_entropy(self.action_net(h_seq), actions[..., 1])
         log_p, entropy = log_p_sigma + log_p_action, ent_sigma + ent_action
         if self.n_options is not None:
             # Equation (5): the option index is a choice only where an acquisition was made.
@@ -305,6 +347,81 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         # log-probabilities, and a shared gradient would let the value loss drive the policy.
         values = self.value_net(decision_in.detach()).squeeze(-1)
         return EpisodeEvaluation(log_p, entropy, values, gate_entropy=ent_sigma)
+
+
+class BonnKernel(PolicyKernel):
+    """
+    :meth:`BonnPolicy.step` in numpy, on views of the policy's parameters (the fast path's
+    rollout step; Section 4.1, Algorithm 1, as the policy's docstring gives it). Draws: one
+    uniform each for ``sigma_t``, D-BONN's index and ``a_t``.
+
+    :param policy: the policy whose layers it reads.
+    """
+
+    def __init__(self, policy: BonnPolicy) -> None:
+        super().__init__(policy.state_sizes, n_draws=3)
+        self.policy = policy
+        self.x_layer = self._layer(policy.x_net[0])
+        self.y_layer = None if policy.n_y is None else self._layer(policy.y_net[0])
+        self.acquisition = self._layer(policy.acquisition_net)
+        self.actor = K.GruCell(policy.actor_gru)
+        self.action = self._layer(policy.action_net)
+        self.option_gru = K.GruCell(policy.option_net) if isinstance(getattr(policy, "option_net", None), nn.GRUCell) else None
+        if policy.n_options is not None:
+            self.option_layer = self._layer(policy.option_score)
+            self.embeddings = K.as_array(policy.option_embeddings)
+        elif self.option_gru is None:
+            self.option_layer = self._layer(policy.option_net[0])
+        if policy.gate == "coin":
+            assert policy.gate_rate is not None
+            rate = min(policy.gate_rate, 1.0 - 1e-6)
+            self.coin_logit = np.float32(np.log(rate / (1.0 - rate)))
+
+    @staticmethod
+    def _layer(layer: nn.Linear) -> tuple[np.ndarray, np.ndarray]:
+        return K.as_array(layer.weight), K.as_array(layer.bias)
+
+    def _gate_logit(self, decision_in: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """:meth:`BonnPolicy._acquisition_logit` for one step."""
+        policy = self.policy
+        if policy.gate == "learned":
+            return K.linear(decision_in, *self.acquisition)[:, 0]
+        if policy.gate == "coin":
+            return np.full(len(t), self.coin_logit, dtype=np.float32)
+        assert policy.gate_rate is not None
+        t64 = t.astype(np.float64)
+        due = np.ceil((t64 + 1) * policy.gate_rate) > np.ceil(t64 * policy.gate_rate)
+        return np.where(due, SURE, -SURE).astype(np.float32)
+
+    def step(
+        self, obs: Any, state: tuple[np.ndarray, ...], uniforms: np.ndarray, deterministic: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        h_prev, o_last, counters = state
+        x_repr = np.maximum(K.linear(np.asarray(obs["x"], dtype=np.float32), *self.x_layer), 0.0)
+        y = np.asarray(obs["y"], dtype=np.float32)
+        y_repr = y if self.y_layer is None else np.maximum(K.linear(y, *self.y_layer), 0.0)
+        logit = self._gate_logit(np.concatenate([h_prev, x_repr], axis=-1), counters[:, 1])
+        sigma, log_p = K.sample_bernoulli(logit, uniforms[:, 0], deterministic)
+        acquired = sigma.astype(bool)[:, None]
+        current = counters[:, 0].astype(np.int64)
+        option_in = np.concatenate([x_repr, y_repr], axis=-1)
+        if self.policy.n_options is not None:
+            scores = K.linear(option_in, *self.option_layer) @ self.embeddings.T
+            index, log_p_index = K.sample_categorical(scores, uniforms[:, 1], deterministic)
+            log_p = log_p + sigma * log_p_index
+            option = self.embeddings[index]
+            current = np.where(sigma == 1, index + 1, current)
+        elif self.option_gru is not None:
+            option, _ = self.option_gru.forward(self.option_gru.input_part(option_in), o_last)
+        else:
+            option = np.tanh(K.linear(option_in, *self.option_layer))
+        h_act, _ = self.actor.forward(self.actor.input_part(x_repr), h_prev)
+        h = np.where(acquired, option, h_act)
+        o_last = np.where(acquired, option, o_last)
+        action, log_p_action = K.sample_categorical(K.linear(h, *self.action), uniforms[:, 2], deterministic)
+        columns = [sigma, action] if self.policy.n_options is None else [sigma, action, current - 1]
+        counters = np.stack([current.astype(np.float32), counters[:, 1] + 1], axis=-1)
+        return np.stack(columns, axis=-1), (log_p + log_p_action).astype(np.float32), (h, o_last, counters)
 
 
 class DiscreteBonnPolicy(BonnPolicy):

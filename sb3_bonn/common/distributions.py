@@ -10,16 +10,22 @@ import torch as th
 import torch.nn.functional as F
 
 
-def sample_categorical(logits: th.Tensor, deterministic: bool) -> th.Tensor:
+def sample_categorical(logits: th.Tensor, deterministic: bool, uniform: th.Tensor | None = None) -> th.Tensor:
     """
     Draw from ``softmax(logits)`` over the last axis of a ``(n, K)`` tensor (its mode if deterministic).
 
     :param logits: ``(n, K)`` unnormalised log-probabilities.
     :param deterministic: take the most likely choice instead of sampling.
+    :param uniform: ``(n,)`` draws in [0, 1) to invert the cumulative distribution at, as the
+        fast path's kernel does (:func:`sb3_bonn.common.kernels.sample_categorical`); ``None``:
+        torch's own sampling.
     """
     if deterministic:
         return logits.argmax(dim=-1)
-    return th.multinomial(th.softmax(logits, dim=-1), 1).squeeze(-1)
+    probs = th.softmax(logits, dim=-1)
+    if uniform is None:
+        return th.multinomial(probs, 1).squeeze(-1)
+    return (probs.cumsum(dim=-1) < uniform.unsqueeze(-1)).sum(dim=-1).clamp(max=logits.shape[-1] - 1)
 
 
 def categorical_log_prob(logits: th.Tensor, choice: th.Tensor) -> th.Tensor:
@@ -44,16 +50,17 @@ def categorical_log_prob_entropy(logits: th.Tensor, choice: th.Tensor) -> tuple[
     return log_p.gather(-1, choice.unsqueeze(-1)).squeeze(-1), entropy
 
 
-def sample_bernoulli(logit: th.Tensor, deterministic: bool) -> th.Tensor:
+def sample_bernoulli(logit: th.Tensor, deterministic: bool, uniform: th.Tensor | None = None) -> th.Tensor:
     """
     Draw ``sigma ~ Bernoulli(sigmoid(logit))`` as int64 (``sigma = 1`` iff ``logit > 0`` if deterministic).
 
     :param logit: the log-odds of ``sigma = 1``.
     :param deterministic: take the more likely value instead of sampling.
+    :param uniform: draws in [0, 1), the shape of ``logit`` (``sigma = 1`` iff ``u < p``); ``None``: torch's.
     """
     if deterministic:
         return (logit > 0).long()
-    return (th.rand_like(logit) < th.sigmoid(logit)).long()
+    return ((th.rand_like(logit) if uniform is None else uniform) < th.sigmoid(logit)).long()
 
 
 def bernoulli_log_prob(logit: th.Tensor, choice: th.Tensor) -> th.Tensor:

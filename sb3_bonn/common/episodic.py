@@ -19,7 +19,7 @@ from stable_baselines3.common.env_util import is_wrapped, make_vec_env
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import check_for_correct_spaces, obs_as_tensor, safe_mean
+from stable_baselines3.common.utils import check_for_correct_spaces, safe_mean
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
@@ -56,6 +56,27 @@ def obs_fraction(acquisitions: np.ndarray, lengths: np.ndarray) -> float:
     :param lengths: steps of each episode.
     """
     return float((np.asarray(acquisitions, dtype=float) / np.asarray(lengths)).mean())
+
+
+def check_finite(what: str, values: np.ndarray | dict[str, np.ndarray], step: int) -> None:
+    """
+    Refuse a NaN or an infinity from the environment where it appears, before it reaches a
+    batch: one would turn every parameter into NaN at the next update, and what was trained so
+    far (the model as it is now) would be lost with it.
+
+    :param what: ``"observations"`` or ``"rewards"``.
+    :param values: a step's values, an array or a dict of arrays (batch first).
+    :param step: the environment steps taken so far.
+    :raises ValueError: naming the environments and the key.
+    """
+    for key, array in values.items() if isinstance(values, dict) else [("", values)]:
+        if array.dtype.kind == "f" and not np.isfinite(array).all():
+            bad = np.flatnonzero(~np.isfinite(array).reshape(len(array), -1).all(axis=-1))
+            where = f"{what}[{key!r}]" if key else what
+            raise ValueError(
+                f"the environment returned a NaN or an infinity in {where} of environments {bad.tolist()} at step "
+                f"{step}: the model is left as it was after its last update (save it with model.save)"
+            )
 
 
 class EpisodeTally:
@@ -430,23 +451,22 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         rollout_buffer.reset()
         callback.on_rollout_start()
         obs = env.reset()
-        state = self.policy.initial_state(n_envs)
+        act = self.policy.rollout_stepper(n_envs)
         recording = np.arange(n_envs) < n_rollout_steps
         n_started = int(recording.sum())
         tally = EpisodeTally(n_envs)
+        check_finite("observations", obs, self.num_timesteps)
         while recording.any():
-            # Nothing of the collection is differentiated (the update recomputes whole episodes), and
-            # inference mode makes a step of the small networks about a fifth cheaper than no_grad.
-            with th.inference_mode():
-                actions_t, log_probs_t, state = self.policy.step(obs_as_tensor(obs, self.device), state)  # type: ignore[arg-type]
-            actions = actions_t.cpu().numpy()
+            actions, log_probs = act(obs)
             new_obs, rewards, dones, infos = env.step(self.policy.env_actions(actions))
             self.num_timesteps += n_envs
+            check_finite("rewards", rewards, self.num_timesteps)
+            check_finite("observations", new_obs, self.num_timesteps)
             callback.update_locals(locals())
             if not callback.on_step():
                 return False
             task_rewards = np.array([info.get("task_reward", r) for info, r in zip(infos, rewards, strict=True)])
-            rollout_buffer.add(obs, actions, rewards, task_rewards, log_probs_t.cpu().numpy())  # type: ignore[arg-type]
+            rollout_buffer.add(obs, actions, rewards, task_rewards, log_probs)
             tally.add(slice(None), task_rewards, self.policy.acquisitions(actions))
             for idx in np.flatnonzero(dones):
                 task_return, acquired, length = tally.close(idx)
@@ -458,7 +478,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
                     recording[idx] = n_started < n_rollout_steps
                     n_started += int(recording[idx])
             if dones.any():
-                state = self.policy.reset_state(state, th.as_tensor(dones, device=self.device))
+                act.reset(dones)
             obs = new_obs
         self._last_obs = obs  # type: ignore[assignment]
         self._last_episode_starts = np.ones(n_envs, dtype=bool)

@@ -11,6 +11,7 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import Schedule
+from stable_baselines3.common.utils import obs_as_tensor
 
 TensorObs = th.Tensor | dict[str, th.Tensor]
 RecurrentState = tuple[th.Tensor, ...]
@@ -56,6 +57,10 @@ class EpisodicRecurrentPolicy(BasePolicy):
     :param normalize_images: whether to divide image observations by 255.
     :param optimizer_class: the optimizer, Adam by default (Section 5.1).
     :param optimizer_kwargs: its keyword arguments, without the learning rate.
+    :param fast: on a CPU device, act during the collections with the numpy kernel of the
+        policy (:meth:`numpy_kernel`) and run the update's recurrence through the hand-written
+        BPTT of :mod:`sb3_bonn.common.kernels`: the same model, the same values and gradients
+        for the same draws, at a fraction of the calls. ``False``: the torch reference path.
     """
 
     state_sizes: tuple[int, ...]
@@ -72,6 +77,7 @@ class EpisodicRecurrentPolicy(BasePolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        fast: bool = True,
     ) -> None:
         if use_sde:
             raise ValueError("state-dependent exploration is for continuous actions; these policies act in discrete spaces")
@@ -84,13 +90,36 @@ class EpisodicRecurrentPolicy(BasePolicy):
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
         )
+        self.fast = bool(fast)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         # A policy loaded on its own (``BonnPolicy.load``) acts; its optimizer needs only a rate.
         data["lr_schedule"] = self._dummy_schedule
-        data.update(optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs)
+        data.update(optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs, fast=self.fast)
         return data
+
+    @property
+    def uses_kernels(self) -> bool:
+        """Whether the fast path's numpy kernels run (``fast`` asked, on a CPU device)."""
+        return self.fast and self.device.type == "cpu"
+
+    def numpy_kernel(self) -> PolicyKernel | None:
+        """
+        The policy's rollout step in numpy over views of its parameters (``None``: none for this
+        configuration, the torch step is used).
+        """
+        return None
+
+    def rollout_stepper(self, n_envs: int) -> RolloutStepper:
+        """
+        What acts in ``n_envs`` environments through a collection, keeping their recurrent state:
+        the numpy kernel when :attr:`uses_kernels` and the policy has one, otherwise :meth:`step`.
+
+        :param n_envs: environments.
+        """
+        kernel = self.numpy_kernel() if self.uses_kernels else None
+        return RolloutStepper(self, n_envs) if kernel is None else KernelStepper(kernel, n_envs)
 
     def _make_optimizer(self, lr_schedule: Schedule) -> None:
         """Create the optimizer over every parameter, once the networks exist."""
@@ -117,7 +146,7 @@ class EpisodicRecurrentPolicy(BasePolicy):
 
     @abstractmethod
     def step(
-        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False
+        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False, uniforms: th.Tensor | None = None
     ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
         """
         Act at one time step in ``n`` environments.
@@ -125,6 +154,8 @@ class EpisodicRecurrentPolicy(BasePolicy):
         :param obs: the observations, batch first (``n``).
         :param state: the recurrent state after the previous step.
         :param deterministic: take the most likely choices instead of sampling.
+        :param uniforms: ``(n, d)`` draws in [0, 1) that the choices are made from, as the numpy
+            kernel makes them (the parity of the two paths is tested this way); ``None``: torch's sampling.
         :return: the recorded actions ``(n, k)`` int64 (the environment action first, see
             :meth:`env_actions`), their log-probabilities ``(n,)`` and the new state.
         """
@@ -218,3 +249,90 @@ class EpisodicRecurrentPolicy(BasePolicy):
         if not vectorized_env:
             env_actions = env_actions.squeeze(axis=0)
         return env_actions, tuple(s.cpu().numpy() for s in states)
+
+
+class RolloutStepper:
+    """
+    Acts through a collection with the policy's torch :meth:`~EpisodicRecurrentPolicy.step` (the
+    reference path), holding the recurrent state of its environments.
+
+    :param policy: the policy.
+    :param n_envs: environments.
+    """
+
+    def __init__(self, policy: EpisodicRecurrentPolicy, n_envs: int) -> None:
+        self.policy = policy
+        self.state = policy.initial_state(n_envs)
+
+    def __call__(self, obs: np.ndarray | dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Act on a step's observations: the recorded actions ``(n, k)`` and their log-probabilities ``(n,)``.
+
+        :param obs: the observations of the ``n`` environments.
+        """
+        # Nothing of the collection is differentiated (the update recomputes whole episodes), and
+        # inference mode makes a step of the small networks about a fifth cheaper than no_grad.
+        with th.inference_mode():
+            actions, log_probs, self.state = self.policy.step(obs_as_tensor(obs, self.policy.device), self.state)  # type: ignore[arg-type]
+        return actions.cpu().numpy(), log_probs.cpu().numpy()
+
+    def reset(self, dones: np.ndarray) -> None:
+        """
+        Start the state afresh in the environments whose episode ended.
+
+        :param dones: ``(n,)`` bools.
+        """
+        self.state = self.policy.reset_state(self.state, th.as_tensor(dones, device=self.policy.device))
+
+
+class PolicyKernel:
+    """
+    A policy's rollout step in numpy (the fast path): :meth:`step` mirrors the policy's torch
+    ``step`` layer for layer on views of the same parameters, and gives the same actions and
+    log-probabilities for the same uniform draws.
+
+    :param state_sizes: the sizes of the recurrent state's parts, as the policy's.
+    :param n_draws: uniform draws a step takes per environment.
+    """
+
+    def __init__(self, state_sizes: tuple[int, ...], n_draws: int) -> None:
+        self.state_sizes = state_sizes
+        self.n_draws = n_draws
+
+    @abstractmethod
+    def step(
+        self, obs: Any, state: tuple[np.ndarray, ...], uniforms: np.ndarray, deterministic: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        """
+        One step in ``n`` environments.
+
+        :param obs: their observations (numpy, batch first).
+        :param state: the recurrent state, numpy arrays ``(n, size)``.
+        :param uniforms: ``(n, n_draws)`` draws in [0, 1).
+        :param deterministic: the most likely choices instead.
+        :return: the recorded actions ``(n, k)`` int64, their log-probabilities ``(n,)`` and the new state.
+        """
+
+
+class KernelStepper(RolloutStepper):
+    """
+    Acts through a collection with a :class:`PolicyKernel`, its draws from numpy's global
+    generator (seeded by SB3's ``set_random_seed`` and saved in the checkpoints).
+
+    :param kernel: the policy's numpy kernel.
+    :param n_envs: environments.
+    """
+
+    def __init__(self, kernel: PolicyKernel, n_envs: int) -> None:
+        self.kernel = kernel
+        self.n_envs = n_envs
+        self.state_np = tuple(np.zeros((n_envs, size), dtype=np.float32) for size in kernel.state_sizes)
+
+    def __call__(self, obs: np.ndarray | dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        uniforms = np.random.random_sample((self.n_envs, self.kernel.n_draws))
+        actions, log_probs, self.state_np = self.kernel.step(obs, self.state_np, uniforms)
+        return actions, log_probs
+
+    def reset(self, dones: np.ndarray) -> None:
+        for part in self.state_np:
+            part[dones] = 0.0

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
+from sb3_bonn.common import kernels as K
 from sb3_bonn.common.distributions import categorical_log_prob, categorical_log_prob_entropy, sample_categorical
-from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, RecurrentState, TensorObs
+from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, PolicyKernel, RecurrentState, TensorObs
 
 
 class GruPolicy(EpisodicRecurrentPolicy):
@@ -34,6 +36,8 @@ class GruPolicy(EpisodicRecurrentPolicy):
     :param normalize_images: whether to divide image observations by 255.
     :param optimizer_class: the optimizer.
     :param optimizer_kwargs: its keyword arguments.
+    :param fast: act with the numpy kernel (:class:`GruKernel`) on a CPU device where the
+        observation is a vector (or a ``Dict`` of them); the update's GRU is torch's either way.
     """
 
     def __init__(
@@ -49,6 +53,7 @@ class GruPolicy(EpisodicRecurrentPolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        fast: bool = True,
     ) -> None:
         if not isinstance(action_space, spaces.Discrete):
             raise TypeError(
@@ -69,6 +74,7 @@ class GruPolicy(EpisodicRecurrentPolicy):
             normalize_images=normalize_images,
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
+            fast=fast,
         )
         self.n_repr = n_repr
         self.n_gru = n_gru
@@ -91,14 +97,22 @@ class GruPolicy(EpisodicRecurrentPolicy):
         )
         return data
 
+    def numpy_kernel(self) -> GruKernel | None:
+        space = self.observation_space
+        parts = space.spaces.values() if isinstance(space, spaces.Dict) else [space]
+        default = self.features_extractor_class in (FlattenExtractor, CombinedExtractor)
+        # Discrete parts are one-hot encoded by SB3's preprocessing: those stay with torch.
+        vectors = all(isinstance(p, (spaces.Box, spaces.MultiBinary)) for p in parts)
+        return GruKernel(self) if default and vectors else None
+
     def step(
-        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False
+        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False, uniforms: th.Tensor | None = None
     ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
         inputs = self.repr_net(self._features(obs, lead_dims=1))
         _, h = self.gru(inputs.unsqueeze(0), state[0].unsqueeze(0))
         h = h.squeeze(0)
         logits = self.action_net(h)
-        action = sample_categorical(logits, deterministic)
+        action = sample_categorical(logits, deterministic, None if uniforms is None else uniforms[:, 0])
         return action.unsqueeze(-1), categorical_log_prob(logits, action), (h,)
 
     def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
@@ -109,3 +123,34 @@ class GruPolicy(EpisodicRecurrentPolicy):
         log_prob, entropy = categorical_log_prob_entropy(self.action_net(hidden), actions[..., 0])
         # The critic reads the state without shaping it (see BonnPolicy).
         return EpisodeEvaluation(log_prob, entropy, self.value_net(hidden.detach()).squeeze(-1))
+
+
+class GruKernel(PolicyKernel):
+    """
+    :meth:`GruPolicy.step` in numpy on views of the policy's parameters (the fast path's rollout
+    step): the observation flattened as SB3's ``FlattenExtractor`` (a ``Dict``'s keys in the
+    space's order, as ``CombinedExtractor``), ``relu(W o + b)``, one GRU step, the action drawn
+    from one uniform.
+
+    :param policy: the policy whose layers it reads.
+    """
+
+    def __init__(self, policy: GruPolicy) -> None:
+        super().__init__(policy.state_sizes, n_draws=1)
+        space = policy.observation_space
+        self.keys = list(space.spaces) if isinstance(space, spaces.Dict) else None
+        layer = policy.repr_net[0] if policy.n_repr else None
+        self.repr = None if layer is None else (K.as_array(layer.weight), K.as_array(layer.bias))
+        self.gru = K.GruCell(policy.gru)
+        self.action = K.as_array(policy.action_net.weight), K.as_array(policy.action_net.bias)
+
+    def step(
+        self, obs: Any, state: tuple[np.ndarray, ...], uniforms: np.ndarray, deterministic: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        n = len(state[0])
+        parts = [obs] if self.keys is None else [obs[k] for k in self.keys]
+        features = np.concatenate([np.reshape(p, (n, -1)) for p in parts], axis=-1).astype(np.float32)
+        inputs = features if self.repr is None else np.maximum(K.linear(features, *self.repr), 0.0)
+        h, _ = self.gru.forward(self.gru.input_part(inputs), state[0])
+        action, log_p = K.sample_categorical(K.linear(h, *self.action), uniforms[:, 0], deterministic)
+        return action[:, None], log_p.astype(np.float32), (h,)

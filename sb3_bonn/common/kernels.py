@@ -1,0 +1,256 @@
+"""Numpy kernels of the fast path: the rollout step and the hand-written BPTT of the update.
+
+The policies are a few layers of five to sixty-four units. At that size a step costs what its
+calls cost, not what they compute: a torch call is a few microseconds of dispatch (and autograd
+records a node for each), a numpy call about one. So the fast path acts with the policies'
+layers transcribed to numpy (read from the torch parameters, which the optimizer updates in
+place, so nothing is copied), and the update runs the recurrence of a whole padded batch, forward
+and backward, in numpy inside one ``torch.autograd.Function``: one autograd node where the torch
+loop records a dozen per time step. Everything else of the update (the layers applied to the
+whole batch at once, the losses, Adam) stays torch.
+
+Every function here has a torch counterpart that the reference path uses and that the tests
+compare it with: the same values for the same random draws, and the same gradients.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+
+
+def as_array(tensor: th.Tensor) -> np.ndarray:
+    """
+    A numpy view of a CPU tensor's data (no copy: an optimizer's in-place step shows through).
+
+    :param tensor: a CPU tensor, parameter or not.
+    """
+    return tensor.detach().numpy()
+
+
+def sigmoid(x: np.ndarray) -> np.ndarray:
+    """The logistic function, through ``tanh`` (one ufunc call, no overflow for large ``|x|``)."""
+    return 0.5 + 0.5 * np.tanh(0.5 * x)
+
+
+def log_sigmoid(x: np.ndarray) -> np.ndarray:
+    """``log sigmoid(x)``, stable for large ``|x|``: ``min(x, 0) - log1p(exp(-|x|))``."""
+    return np.minimum(x, 0.0) - np.log1p(np.exp(-np.abs(x)))
+
+
+def log_softmax(logits: np.ndarray) -> np.ndarray:
+    """``log softmax`` over the last axis, shifted by the maximum as torch does."""
+    shifted = logits - logits.max(axis=-1, keepdims=True)
+    return shifted - np.log(np.exp(shifted).sum(axis=-1, keepdims=True))
+
+
+def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None) -> np.ndarray:
+    """``x W^T + b``, as ``torch.nn.functional.linear``."""
+    out = x @ weight.T
+    return out if bias is None else out + bias
+
+
+def sample_bernoulli(logit: np.ndarray, uniform: np.ndarray, deterministic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """
+    ``sigma ~ Bernoulli(sigmoid(logit))`` from uniform draws (``sigma = 1`` iff ``u < p``), and its log-probability.
+
+    :param logit: the log-odds of 1, ``(n,)``.
+    :param uniform: one draw in [0, 1) per row, ``(n,)``.
+    :param deterministic: ``sigma = 1`` iff ``logit > 0`` instead.
+    """
+    sigma = logit > 0 if deterministic else uniform < sigmoid(logit)
+    return sigma.astype(np.int64), log_sigmoid(np.where(sigma, logit, -logit))
+
+
+def sample_categorical(logits: np.ndarray, uniform: np.ndarray, deterministic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """
+    A choice from ``softmax(logits)`` by inverting its cumulative distribution at ``uniform``,
+    and its log-probability.
+
+    :param logits: ``(n, K)``.
+    :param uniform: one draw in [0, 1) per row, ``(n,)``.
+    :param deterministic: the most likely choice instead.
+    """
+    log_p = log_softmax(logits)
+    if deterministic:
+        choice = log_p.argmax(axis=-1)
+    else:
+        cumulative = np.exp(log_p).cumsum(axis=-1)
+        # The last bin takes what rounding leaves of the total below 1.
+        choice = np.minimum((cumulative < uniform[:, None]).sum(axis=-1), logits.shape[-1] - 1)
+    return choice, np.take_along_axis(log_p, choice[:, None], axis=-1)[:, 0]
+
+
+class GruCell:
+    """
+    One step of ``torch.nn.GRUCell`` on numpy views of its parameters, and its backward pass.
+
+    Torch's equations, gates in its order ``(r, z, n)``: ``r = sigma(W_ir x + b_ir + W_hr h + b_hr)``,
+    ``z = sigma(W_iz x + b_iz + W_hz h + b_hz)``, ``n = tanh(W_in x + b_in + r (W_hn h + b_hn))``,
+    ``h' = (1 - z) n + z h``. The input part ``W_i x + b_i`` comes in precomputed (``gi``), for a
+    whole batch of episodes at once in the update.
+
+    :param cell: a ``GRUCell`` (or a one-layer ``GRU``, whose layer-0 parameters are read).
+    """
+
+    def __init__(self, cell: th.nn.Module) -> None:
+        suffix = "" if isinstance(cell, th.nn.GRUCell) else "_l0"
+        self.weight_ih = as_array(getattr(cell, f"weight_ih{suffix}"))
+        self.bias_ih = as_array(getattr(cell, f"bias_ih{suffix}"))
+        self.weight_hh = as_array(getattr(cell, f"weight_hh{suffix}"))
+        self.bias_hh = as_array(getattr(cell, f"bias_hh{suffix}"))
+        self.size = self.weight_hh.shape[1]
+
+    def input_part(self, x: np.ndarray) -> np.ndarray:
+        """``W_i x + b_i``, ``(..., 3 H)``."""
+        return linear(x, self.weight_ih, self.bias_ih)
+
+    def forward(self, gi: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """
+        ``h'`` from the input part ``gi`` and ``h``, and what the backward pass needs.
+
+        :param gi: ``(n, 3 H)``.
+        :param h: ``(n, H)``.
+        """
+        size = self.size
+        gh = linear(h, self.weight_hh, self.bias_hh)
+        rz = sigmoid(gi[:, : 2 * size] + gh[:, : 2 * size])
+        r, z = rz[:, :size], rz[:, size:]
+        gh_n = gh[:, 2 * size :]
+        n = np.tanh(gi[:, 2 * size :] + r * gh_n)
+        return n + z * (h - n), (h, r, z, n, gh_n)
+
+    def backward(
+        self, grad: np.ndarray, cache: tuple[np.ndarray, ...], grad_weight_hh: np.ndarray, grad_bias_hh: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """
+        The gradients of the step's input part and of ``h`` from that of ``h'``; those of
+        ``W_hh`` and ``b_hh`` are added to the arrays given.
+
+        :param grad: the gradient of ``h'``, ``(n, H)``.
+        :param cache: what :meth:`forward` returned beside ``h'``.
+        :param grad_weight_hh: ``(3 H, H)``, accumulated into.
+        :param grad_bias_hh: ``(3 H,)``, accumulated into.
+        :return: the gradients of ``gi`` ``(n, 3 H)`` and of ``h`` ``(n, H)``.
+        """
+        h, r, z, n, gh_n = cache
+        d_n = grad * (1.0 - z) * (1.0 - n * n)
+        d_z = grad * (h - n) * z * (1.0 - z)
+        d_r = d_n * gh_n * r * (1.0 - r)
+        d_gi = np.concatenate([d_r, d_z, d_n], axis=-1)
+        d_gh = np.concatenate([d_r, d_z, d_n * r], axis=-1)
+        grad_weight_hh += d_gh.T @ h
+        grad_bias_hh += d_gh.sum(axis=0)
+        return d_gi, grad * z + d_gh @ self.weight_hh
+
+
+class _Recurrence(th.autograd.Function):
+    """
+    BONN's actor recurrence over a padded batch (Section 4.1), forward and backward in numpy.
+
+    ``h_t = o_t`` where ``sigma_t = 1``, else ``h_t = gru_act(x_t, h_{t-1})``, from ``h_{-1} = 0``.
+    The options ``o_t`` are given (the feed-forward option model, D-BONN's embeddings, or nothing
+    for a plain GRU), or computed by the option GRU from the last option,
+    ``o_t = gru_opt([x_t, y_t], o_last)``, with ``o_last`` replaced only where ``sigma_t = 1``.
+    """
+
+    @staticmethod
+    def forward(  # type: ignore[override]
+        ctx: Any,
+        sigma: th.Tensor,
+        gi_act: th.Tensor,
+        weight_hh_act: th.Tensor,
+        bias_hh_act: th.Tensor,
+        options: th.Tensor,
+        weight_hh_opt: th.Tensor,
+        bias_hh_opt: th.Tensor,
+        cells: tuple[GruCell, GruCell | None],
+    ) -> th.Tensor:
+        actor, option_gru = cells
+        s = as_array(sigma).astype(bool)[..., None]
+        gi = as_array(gi_act)
+        opts = as_array(options)
+        horizon, batch = s.shape[:2]
+        h = np.zeros((batch, actor.size), dtype=gi.dtype)
+        o_last = np.zeros_like(h)
+        out = np.empty((horizon, batch, actor.size), dtype=gi.dtype)
+        caches: list[tuple[Any, Any]] = []
+        for t in range(horizon):
+            h_act, cache_act = actor.forward(gi[t], h)
+            cache_opt = None
+            if option_gru is None:
+                option = opts[t]
+            else:
+                option, cache_opt = option_gru.forward(opts[t], o_last)
+                o_last = np.where(s[t], option, o_last)
+            h = np.where(s[t], option, h_act)
+            out[t] = h
+            caches.append((cache_act, cache_opt))
+        ctx.caches, ctx.cells, ctx.s = caches, cells, s
+        return th.from_numpy(out)
+
+    @staticmethod
+    def backward(ctx: Any, grad_h: th.Tensor) -> tuple[Any, ...]:  # type: ignore[override]
+        actor, option_gru = ctx.cells
+        s, caches = ctx.s, ctx.caches
+        g_out = as_array(grad_h)
+        horizon, batch, size = g_out.shape
+        d_gi_act = np.empty((horizon, batch, 3 * size), dtype=g_out.dtype)
+        d_w_act, d_b_act = np.zeros_like(actor.weight_hh), np.zeros_like(actor.bias_hh)
+        d_options = np.empty((horizon, batch, size if option_gru is None else 3 * size), dtype=g_out.dtype)
+        if option_gru is not None:
+            d_w_opt, d_b_opt = np.zeros_like(option_gru.weight_hh), np.zeros_like(option_gru.bias_hh)
+        d_h = np.zeros((batch, size), dtype=g_out.dtype)  # into h_t from the steps after t
+        d_o_last = np.zeros_like(d_h)  # into o_last_t from the steps after t
+        for t in range(horizon - 1, -1, -1):
+            cache_act, cache_opt = caches[t]
+            g = g_out[t] + d_h
+            # h_t = where(s, o_t, h_act): where() passes the gradient to the branch it selected.
+            d_h_act = np.where(s[t], 0.0, g)
+            d_gi_act[t], d_h = actor.backward(d_h_act, cache_act, d_w_act, d_b_act)
+            if option_gru is None:
+                d_options[t] = np.where(s[t], g, 0.0)
+            else:
+                d_option = np.where(s[t], g + d_o_last, 0.0)
+                d_options[t], d_o_prev = option_gru.backward(d_option, cache_opt, d_w_opt, d_b_opt)
+                d_o_last = np.where(s[t], 0.0, d_o_last) + d_o_prev
+        grads_opt = (th.from_numpy(d_w_opt), th.from_numpy(d_b_opt)) if option_gru is not None else (None, None)
+        return (
+            None,
+            th.from_numpy(d_gi_act),
+            th.from_numpy(d_w_act),
+            th.from_numpy(d_b_act),
+            th.from_numpy(d_options),
+            *grads_opt,
+            None,
+        )
+
+
+def recurrence(
+    sigma: th.Tensor,
+    gi_act: th.Tensor,
+    actor: th.nn.Module,
+    options: th.Tensor,
+    option_gru: th.nn.GRUCell | None = None,
+) -> th.Tensor:
+    """
+    The states ``h_t`` ``(T, B, H)`` of BONN's actor over a padded batch, differentiable (see
+    :class:`_Recurrence`): one autograd node for the whole recurrence.
+
+    :param sigma: ``(T, B)`` acquisition choices (0 everywhere: a plain GRU).
+    :param gi_act: the actor GRU's input part ``W_i x_t + b_i``, ``(T, B, 3 H)``.
+    :param actor: the actor's ``GRUCell`` (or one-layer ``GRU``).
+    :param options: the options ``o_t`` ``(T, B, H)``, or, with ``option_gru``, its input part
+        ``W_i [x_t, y_t] + b_i`` ``(T, B, 3 H)``.
+    :param option_gru: the option GRU, ``None`` for given options.
+    """
+    suffix = "" if isinstance(actor, th.nn.GRUCell) else "_l0"
+    w_act, b_act = getattr(actor, f"weight_hh{suffix}"), getattr(actor, f"bias_hh{suffix}")
+    if option_gru is None:
+        w_opt, b_opt, cell_opt = th.zeros(0), th.zeros(0), None
+    else:
+        w_opt, b_opt, cell_opt = option_gru.weight_hh, option_gru.bias_hh, GruCell(option_gru)
+    cells = (GruCell(actor), cell_opt)
+    return _Recurrence.apply(sigma, gi_act.contiguous(), w_act, b_act, options.contiguous(), w_opt, b_opt, cells)
