@@ -67,7 +67,8 @@ def record_episodes(model: BONN, env: EnvSource, n_episodes: int, seed: int = 0,
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     th.manual_seed(seed)
-    vec_env = model.prepare_env(env, n_envs=1, seed=seed)
+    # One environment object: the maze's map and the rooms' cells are read from it.
+    vec_env = model.prepare_env(env, n_envs=1, seed=seed, batched=False)
     episodes: list[Episode] = []
     obs = vec_env.reset()
     info = vec_env.reset_infos[0]

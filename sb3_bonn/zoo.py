@@ -7,17 +7,13 @@ line, the benchmarks and the tuning script all build their models here.
 from __future__ import annotations
 
 import ast
-import functools
 import inspect
 import warnings
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import torch as th
 import yaml
-from gymnasium.envs.registration import load_env_creator
 from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.save_util import load_from_zip_file
@@ -25,9 +21,8 @@ from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EpisodicPolicyGradient, vectorize
-from sb3_bonn.common.wrappers import ActionNoiseWrapper
+from sb3_bonn.common.vec_env import EnvMaker
 from sb3_bonn.rpg import RPG
-from sb3_bonn_envs.noise import check_epsilon
 
 # RecurrentPPO is the peer a user would pick instead: an LSTM policy on the full observation.
 ALGOS: dict[str, type[BaseAlgorithm]] = {"bonn": BONN, "rpg": RPG, "recurrent_ppo": RecurrentPPO}
@@ -37,28 +32,15 @@ DEFAULT_TIMESTEPS = 1_000_000
 SCHEDULED = ("learning_rate", "clip_range")  # the keys rl-zoo3 lets decay with 'lin_<value>'
 
 
-def make_env_source(env_id: str, epsilon: float = 0.0) -> str | Callable[[], gym.Env]:
+def make_env_source(env_id: str, epsilon: float = 0.0) -> EnvMaker:
     """
-    The environment of ``env_id`` with the paper's epsilon action noise: through the
-    environment's own ``epsilon`` keyword where it has one (the rooms, the maze), otherwise
-    through :class:`~sb3_bonn.ActionNoiseWrapper` (CartPole, LunarLander).
+    The environment of ``env_id`` with the paper's epsilon action noise (see
+    :class:`~sb3_bonn.common.vec_env.EnvMaker`), batched where it can be.
 
     :param env_id: the environment id.
-    :param epsilon: the probability of a random action; 0 gives the id itself.
-    :return: the id, or a function that makes the noisy environment.
+    :param epsilon: the probability of a random action.
     """
-    check_epsilon(epsilon)
-    spec = gym.spec(env_id)  # an unknown id fails here, before any work
-    if epsilon == 0.0:
-        return env_id
-    creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
-    if "epsilon" in inspect.signature(creator).parameters:
-        return functools.partial(gym.make, env_id, epsilon=epsilon)
-    return functools.partial(_noisy, env_id, epsilon)
-
-
-def _noisy(env_id: str, epsilon: float) -> gym.Env:
-    return ActionNoiseWrapper(gym.make(env_id), epsilon)
+    return EnvMaker(env_id, epsilon)
 
 
 def _literal(node: ast.expr) -> Any:

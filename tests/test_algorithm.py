@@ -10,6 +10,7 @@ import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
@@ -355,8 +356,8 @@ def test_evaluate_counts_acquisitions_and_task_reward() -> None:
     assert set(result) == {"reward_mean", "reward_std", "obs_fraction", "acquisitions_mean", "length_mean"}
     with pytest.raises(ValueError, match="n_eval_episodes"):
         evaluate(rpg, "CartPole-v1", n_eval_episodes=0)
-    with pytest.raises(ValueError, match="must hold AcquisitionWrapper"):
-        evaluate(model, make_vec_env("CartPole-v1", n_envs=2), n_eval_episodes=2)  # not wrapped for BONN
+    plain = evaluate(model, make_vec_env("CartPole-v1", n_envs=2, seed=4), n_eval_episodes=6, deterministic=True)
+    assert plain == evaluate(model, "CartPole-v1", n_eval_episodes=6, n_envs=2, deterministic=True, seed=4)
     with pytest.raises(ValueError, match="n_envs"):
         evaluate(rpg, "CartPole-v1", n_eval_episodes=2, n_envs=0)
 
@@ -372,7 +373,7 @@ def test_wrapped_environments_are_used_as_they_are() -> None:
     single = BONN("BonnPolicy", AcquisitionWrapper(gym.make("CartPole-v1"), 0.75), acquisition_cost=0.75)
     assert single.acquisition_cost == 0.75
     raw = BONN("BonnPolicy", gym.make("CartPole-v1"), acquisition_cost=2.0, low_level=[1, 3])
-    assert raw.env.get_attr("acquisition_cost") == [2.0]
+    assert (raw.env.acquisition_cost, raw.env.low_level) == (2.0, [1, 3])  # the VecEnv-level acquisition step
 
 
 @pytest.mark.parametrize(
@@ -383,7 +384,14 @@ def test_wrapped_environments_are_used_as_they_are() -> None:
             ValueError,
             "wrapped with acquisition_cost=0.5",
         ),
-        (lambda: BONN("BonnPolicy", make_vec_env("CartPole-v1", n_envs=2)), ValueError, "AcquisitionWrapper"),
+        (
+            lambda: BONN(
+                "BonnPolicy",
+                DummyVecEnv([lambda: AcquisitionWrapper(gym.make("CartPole-v1"), 0.5), lambda: gym.make("CartPole-v1")]),
+            ),
+            ValueError,
+            "some environments of the VecEnv are wrapped",
+        ),
         (lambda: BONN("BonnPolicy", "MountainCarContinuous-v0"), TypeError, "Discrete action space"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", acquisition_cost=-0.5), ValueError, ">= 0"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", acquisition_cost=float("inf")), ValueError, "finite number"),
@@ -491,7 +499,7 @@ def test_vectorize_never_asks_for_rendering() -> None:
 def test_vectorize_copies_each_steps_infos() -> None:
     # The infos are copied dict by dict, not deep-copied: a caller's infos still do not change
     # with the next step, and the episode end still carries SB3's keys.
-    vec_env = vectorize("CartPole-v1", n_envs=2, seed=0)
+    vec_env = vectorize("CartPole-v1", n_envs=2, seed=0, batched=False)
     assert isinstance(vec_env, EpisodeVecEnv)
     vec_env.reset()
     _, _, _, infos = vec_env.step(np.zeros(2, dtype=np.int64))
@@ -508,10 +516,10 @@ def test_vectorize_copies_each_steps_infos() -> None:
 
 def test_monitor_sees_the_task_reward_whatever_the_source() -> None:
     # Always acquiring at lambda 0.5: SB3's episode statistics are CartPole's 1 a step, from an
-    # id and from a plain environment alike, not the budgeted 0.5 a step.
-    wrap = lambda env: AcquisitionWrapper(env, 0.5)  # noqa: E731
-    for source in ("CartPole-v1", gym.make("CartPole-v1")):
-        vec_env = vectorize(source, seed=0, wrapper_class=wrap)
+    # id (batched), a plain environment and a plain VecEnv alike, not the budgeted 0.5 a step.
+    model = BONN("BonnPolicy", "CartPole-v1", acquisition_cost=0.5)
+    for source in ("CartPole-v1", gym.make("CartPole-v1"), make_vec_env("CartPole-v1")):
+        vec_env = model.prepare_env(source, seed=0)
         vec_env.reset()
         for _ in range(500):
             _, rewards, dones, infos = vec_env.step(np.array([[1, 0]]))

@@ -5,9 +5,12 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
 
+from sb3_bonn import BONN
 from sb3_bonn.benchmark import RunSpec, checkpoint_path, execute, run_sweep, with_settings
-from sb3_bonn.common.checkpoint import UpdateCheckpoint, env_generators, learn_resumable
+from sb3_bonn.common.checkpoint import UpdateCheckpoint, _get, env_generators, learn_resumable
+from sb3_bonn.common.vec_env import EnvMaker
 from sb3_bonn.zoo import build
 
 STEPS = 6_000
@@ -52,13 +55,23 @@ def test_a_run_stopped_and_resumed_ends_as_the_unbroken_run(tmp_path: Path, algo
 
 
 def test_the_generators_of_the_environments_are_found_by_path() -> None:
-    model, _ = build("bonn", "CartPole-v0", seed=0, epsilon=0.25, n_envs=2)
+    model = BONN("BonnPolicy", make_vec_env(EnvMaker("CartPole-v0", 0.25), n_envs=2, seed=0), seed=0)
+    model.env.reset()
     slots = env_generators(model.env)
     # Each copy's own environment and its action space, under the same paths in both copies.
     assert {p.replace("envs[1]", "envs[0]") for p in slots} == {p for p in slots if p.startswith("envs[0]")}
     assert any(p.endswith("._np_random") and "action_space" in p for p in slots)
-    owners = {id(getattr(owner, name)) for owner, name in slots.values() if getattr(owner, name) is not None}
+    owners = {id(_get(slot)) for slot in slots.values() if _get(slot) is not None}
     assert len(owners) >= 2
+    # A batched environment: a generator of each copy's own, under the same paths in a second one built alike.
+    batched, _ = build("bonn", "CartPole-v0", seed=0, epsilon=0.25, n_envs=3)
+    batched.env.reset()
+    slots = env_generators(batched.env)
+    copies = {id(_get(slot)) for slot in slots.values() if isinstance(_get(slot), np.random.Generator)}
+    assert len(copies) >= 3
+    other, _ = build("bonn", "CartPole-v0", seed=1, epsilon=0.25, n_envs=3)
+    other.env.reset()
+    assert set(env_generators(other.env)) == set(slots)
 
 
 def test_a_recurrent_ppo_run_is_not_checkpointed(tmp_path: Path) -> None:

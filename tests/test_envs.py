@@ -220,7 +220,10 @@ def test_noise_reaches_every_environment_through_the_cli_source() -> None:
     assert rooms.unwrapped.epsilon == 0.25
     cartpole = make_env_source("CartPole-v0", 0.25)()
     assert isinstance(cartpole, ActionNoiseWrapper)
-    assert make_env_source("CartPole-v0", 0.0) == "CartPole-v0"
+    assert not isinstance(make_env_source("CartPole-v0", 0.0)(), ActionNoiseWrapper)
+    # ...and their batched forms take it too.
+    assert make_env_source("Rooms2x2-v0", 0.25).batched(2).epsilon == 0.25
+    assert make_env_source("CartPole-v0", 0.25).batched(2).epsilon == 0.25
 
 
 @pytest.mark.parametrize(

@@ -10,12 +10,13 @@ import torch as th
 from stable_baselines3.common.env_util import is_wrapped
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.type_aliases import GymEnv
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 from sb3_bonn.common.buffers import EpisodeBatch
 from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, step_mean
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
+from sb3_bonn.common.vec_env import AcquisitionVecEnv
 from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel, as_low_level, check_cost
 
 DEFAULT_ACQUISITION_COST = 0.5
@@ -28,10 +29,13 @@ class BONN(EpisodicPolicyGradient):
     decision ``sigma_t`` as an internal action, trained on the budgeted reward
     ``r* = r - lambda * sigma`` (equations 3 and 4).
 
-    The environment is wrapped in :class:`~sb3_bonn.AcquisitionWrapper` when it is not already:
-    pass an id or a plain environment with ``acquisition_cost`` and ``low_level``; an
-    environment (or a ``VecEnv`` of environments) that is already wrapped is used as it is,
-    and its cost is the one used.
+    The environment gets the acquisition step when it has none: pass an id, a plain environment
+    or a plain ``VecEnv`` (``make_vec_env("CartPole-v0", n_envs=8)``) with ``acquisition_cost``
+    and ``low_level``, and :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` goes around its
+    ``VecEnv``; an id with a batched form (CartPole, the rooms, the maze) trains on the batched
+    environment. An environment (or a ``VecEnv`` of environments) already wrapped in
+    :class:`~sb3_bonn.AcquisitionWrapper` or ``AcquisitionVecEnv`` is used as it is, and its
+    cost is the one used.
 
     :param policy: ``"BonnPolicy"``, ``"DiscreteBonnPolicy"`` (D-BONN, Section 4.3) or a policy class.
     :param env: a registered id, a ``gymnasium.Env`` or a ``VecEnv``.
@@ -98,12 +102,16 @@ class BONN(EpisodicPolicyGradient):
     def _wrapper_settings(env: GymEnv) -> tuple[float, list[Any] | None] | None:
         """The cost and split an environment is already wrapped with (``None`` if it is not)."""
         if isinstance(env, VecEnv):
+            level = env
+            while isinstance(level, VecEnvWrapper):
+                if isinstance(level, AcquisitionVecEnv):
+                    return level.acquisition_cost, level.low_level
+                level = level.venv
             wrapped = env.env_is_wrapped(AcquisitionWrapper)
+            if not any(wrapped):
+                return None  # a plain VecEnv: BONN puts the acquisition step around it
             if not all(wrapped):
-                raise ValueError(
-                    "a VecEnv given to BONN must hold AcquisitionWrapper environments, e.g. "
-                    "make_vec_env(env_id, wrapper_class=AcquisitionWrapper, wrapper_kwargs=dict(acquisition_cost=...))"
-                )
+                raise ValueError("some environments of the VecEnv are wrapped in AcquisitionWrapper and some are not")
             costs = env.get_attr("acquisition_cost")
             low_levels = env.get_attr("low_level")
         elif is_wrapped(env, AcquisitionWrapper):
@@ -125,16 +133,19 @@ class BONN(EpisodicPolicyGradient):
             if self.low_level is None:
                 self.low_level = settings[1]
 
-    def prepare_env(self, env: EnvSource, n_envs: int = 1, seed: int | None = None) -> VecEnv:
+    def prepare_env(self, env: EnvSource, n_envs: int = 1, seed: int | None = None, batched: bool | None = None) -> VecEnv:
         """
         :meth:`EpisodicPolicyGradient.prepare_env` for BONN: an environment already wrapped must
         carry this model's cost and split (``set_env``, ``load`` and the evaluation meet
-        environments after the constructor chose them), and a plain one wrapped without a
-        ``Monitor`` gets it under the acquisition wrapper, where it records the task's reward.
+        environments after the constructor chose them); any other, a plain ``VecEnv`` among them,
+        gets the acquisition step of :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` above its
+        ``Monitor`` (which then records the task's reward).
 
-        :param env: a registered id, a function making an environment, a ``gymnasium.Env`` or a ``VecEnv``.
+        :param env: a registered id, an ``EnvMaker``, a function making an environment, a
+            ``gymnasium.Env`` or a ``VecEnv``.
         :param n_envs: number of copies of an id or a function.
         :param seed: seed of the copies.
+        :param batched: take an environment's batched form where it has one (``None``: the model's).
         :return: the vectorised, wrapped environment.
         """
         settings = self._wrapper_settings(env) if isinstance(env, (gym.Env, VecEnv)) else None
@@ -150,13 +161,13 @@ class BONN(EpisodicPolicyGradient):
                     "put a Monitor under the AcquisitionWrapper (or pass the unwrapped environment)"
                 )
             env = AcquisitionWrapper(Monitor(env.env), env.acquisition_cost, env.low_level)
-        return super().prepare_env(env, n_envs, seed)
+        return super().prepare_env(env, n_envs, seed, batched)
 
-    def _wrap_base_env(self, env: gym.Env) -> gym.Env:
-        if is_wrapped(env, AcquisitionWrapper):
-            return env
+    def _wrap_vec_env(self, vec_env: VecEnv) -> VecEnv:
+        if self._wrapper_settings(vec_env) is not None:
+            return vec_env
         assert self.acquisition_cost is not None
-        return AcquisitionWrapper(env, self.acquisition_cost, self.low_level)
+        return AcquisitionVecEnv(vec_env, self.acquisition_cost, self.low_level)
 
     def current_acquisition_cost(self) -> float:
         """The lambda of the schedule now, delay and warm-up applied (training uses the highest reached)."""

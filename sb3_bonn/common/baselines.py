@@ -27,6 +27,34 @@ def discounted_returns(rewards: np.ndarray, mask: np.ndarray, gamma: float) -> n
     return returns
 
 
+def gae_advantages(rewards: np.ndarray, values: np.ndarray, mask: np.ndarray, gamma: float, gae_lambda: float) -> np.ndarray:
+    """
+    Generalised advantage estimates (Schulman et al., 2016) of complete episodes,
+    ``A_t = sum_k (gamma lambda)^k delta_{t+k}`` with ``delta_t = r_t + gamma V_{t+1} - V_t`` and
+    no value after an episode's last step (its return is complete: nothing is bootstrapped past
+    it). ``gae_lambda = 1`` gives the Monte-Carlo return minus ``V_t``; 0 the one-step error.
+    Not in the paper: the fast path's option of more learning per batch.
+
+    :param rewards: ``(T, B)`` rewards of a padded batch.
+    :param values: ``(T, B)`` the critic's values.
+    :param mask: ``(T, B)``, True on the valid steps.
+    :param gamma: discount factor.
+    :param gae_lambda: the weight of the longer estimates, in [0, 1].
+    :return: ``(T, B)`` advantages, zero on the padding.
+    """
+    rewards = np.where(mask, rewards, 0.0)
+    values = np.where(mask, values, 0.0)
+    advantages = np.zeros_like(rewards, dtype=np.float64)
+    running = np.zeros(rewards.shape[1], dtype=np.float64)
+    next_value = np.zeros(rewards.shape[1], dtype=np.float64)
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        delta = rewards[t] + gamma * next_value - values[t]
+        running = delta + gamma * gae_lambda * running
+        advantages[t] = running
+        next_value = values[t]
+    return np.where(mask, advantages, 0.0)
+
+
 class MovingAverageBaseline:
     """
     The paper's variance-reduction term ``b_t`` (Section 3.2 and equation 4): one value per time

@@ -50,7 +50,7 @@ class EpisodeBuffer:
     :param action_space: action space of the environment.
     :param device: torch device of the batches.
     :param gamma: discount factor (the algorithm computes the returns; kept for the protocol).
-    :param gae_lambda: must be 1: whole episodes give Monte-Carlo returns, with no bootstrapping.
+    :param gae_lambda: the algorithm's (it computes the returns and advantages of whole episodes; kept for the protocol).
     :param n_envs: number of parallel environments.
     """
 
@@ -64,13 +64,12 @@ class EpisodeBuffer:
         gae_lambda: float = 1.0,
         n_envs: int = 1,
     ) -> None:
-        if gae_lambda != 1.0:
-            raise ValueError(f"EpisodeBuffer computes Monte-Carlo returns: gae_lambda must be 1, got {gae_lambda}")
         self.buffer_size = buffer_size
         self.observation_space = observation_space
         self.action_space = action_space
         self.device = get_device(device)
         self.gamma = gamma
+        self.gae_lambda = gae_lambda
         self.n_envs = n_envs
         self.reset()
 

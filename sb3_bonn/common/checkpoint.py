@@ -22,16 +22,34 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+from gymnasium.vector import VectorEnv
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 from sb3_bonn.common.episodic import EpisodicPolicyGradient
 from sb3_bonn.common.output import write_bytes
+from sb3_bonn.common.vec_env import GymnasiumVecEnv
+
+Slot = tuple[Any, str | int]  # (an object and an attribute name) or (a list and an index)
 
 
-def _generator_slots(obj: Any, path: str, slots: dict[str, tuple[Any, str]]) -> None:
-    """Every ``np.random.Generator`` slot of an environment's wrappers, the environment and their spaces."""
+def _get(slot: Slot) -> Any:
+    owner, key = slot
+    return owner[key] if isinstance(owner, list) else getattr(owner, key)
+
+
+def _set(slot: Slot, value: Any) -> None:
+    owner, key = slot
+    if isinstance(owner, list):
+        owner[key] = value
+    else:
+        setattr(owner, key, value)
+
+
+def _generator_slots(obj: Any, path: str, slots: dict[str, Slot]) -> None:
+    """Every ``np.random.Generator`` slot of an environment's wrappers, the environment and their
+    spaces, and of a batched environment (a list of generators, one per copy)."""
     if isinstance(obj, gym.Space):
         slots[f"{path}._np_random"] = (obj, "_np_random")
         subspaces = getattr(obj, "spaces", None)
@@ -42,21 +60,36 @@ def _generator_slots(obj: Any, path: str, slots: dict[str, tuple[Any, str]]) -> 
     for name, value in vars(obj).items():
         if name == "_np_random" or isinstance(value, np.random.Generator):
             slots[f"{path}.{name}"] = (obj, name)
-        elif isinstance(value, (gym.Env, gym.Space)):
+        elif (
+            isinstance(value, list)
+            and any(isinstance(v, np.random.Generator) for v in value)
+            and all(v is None or isinstance(v, np.random.Generator) for v in value)
+        ):
+            slots.update({f"{path}.{name}[{i}]": (value, i) for i in range(len(value))})
+        elif isinstance(value, (gym.Env, gym.Space, VectorEnv)):
             _generator_slots(value, f"{path}.{name}", slots)
 
 
-def env_generators(venv: VecEnv) -> dict[str, tuple[Any, str]]:
+def env_generators(venv: VecEnv) -> dict[str, Slot]:
     """
-    Where the random generators of a ``DummyVecEnv``'s environments live, by a path that names
-    the same slot in another ``VecEnv`` built the same way.
+    Where the random generators of the training environments live, by a path that names the
+    same slot in another ``VecEnv`` built the same way: a ``DummyVecEnv``'s environments, or the
+    batched environment of a :class:`~sb3_bonn.common.vec_env.GymnasiumVecEnv`, under any
+    ``VecEnvWrapper``.
 
     :param venv: the training environments.
     :raises TypeError: for a ``VecEnv`` whose environments live in other processes.
     """
+    while isinstance(venv, VecEnvWrapper):
+        venv = venv.venv
+    slots: dict[str, Slot] = {}
+    if isinstance(venv, GymnasiumVecEnv):
+        _generator_slots(venv.vector_env, "vector_env", slots)
+        return slots
     if not isinstance(venv, DummyVecEnv):
-        raise TypeError(f"only a DummyVecEnv's environments can be checkpointed, not a {type(venv).__name__}'s")
-    slots: dict[str, tuple[Any, str]] = {}
+        raise TypeError(
+            f"only a DummyVecEnv's or a batched environment's generators can be checkpointed, not a {type(venv).__name__}'s"
+        )
     for i, env in enumerate(venv.envs):
         _generator_slots(env, f"envs[{i}]", slots)
     return slots
@@ -71,8 +104,8 @@ def random_states(model: BaseAlgorithm) -> dict[str, Any]:
     """
     assert model.env is not None
     generators = {
-        path: getattr(owner, name).bit_generator.state if getattr(owner, name) is not None else None
-        for path, (owner, name) in env_generators(model.env).items()
+        path: _get(slot).bit_generator.state if _get(slot) is not None else None
+        for path, slot in env_generators(model.env).items()
     }
     return {"torch": th.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(), "envs": generators}
 
@@ -93,13 +126,12 @@ def set_random_states(model: BaseAlgorithm, states: dict[str, Any]) -> None:
     np.random.set_state(states["numpy"])
     random.setstate(states["random"])
     for path, state in states["envs"].items():
-        owner, name = slots[path]
         if state is None:
-            setattr(owner, name, None)
+            _set(slots[path], None)
         else:
             generator = np.random.Generator(getattr(np.random, state["bit_generator"])())
             generator.bit_generator.state = state
-            setattr(owner, name, generator)
+            _set(slots[path], generator)
 
 
 def save_checkpoint(model: BaseAlgorithm, path: Path, elapsed: float) -> None:

@@ -20,14 +20,15 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import check_for_correct_spaces, safe_mean
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
-from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
+from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns, gae_advantages
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
+from sb3_bonn.common.vec_env import EnvMaker, GymnasiumVecEnv
 
 Baseline = Literal["moving_average", "value", "none"]
-EnvSource = GymEnv | str | Callable[[], gym.Env]
+EnvSource = GymEnv | str | EnvMaker | Callable[[], gym.Env]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
 
 
@@ -155,35 +156,42 @@ def vectorize(
     env: EnvSource,
     n_envs: int = 1,
     seed: int | None = None,
-    wrapper_class: Callable[[gym.Env], gym.Env] | None = None,
     verbose: int = 0,
+    batched: bool = True,
 ) -> VecEnv:
     """
-    An id or a function making an environment (``n_envs`` copies), a plain environment (one), or
-    a ``VecEnv`` (as it is), as a monitored ``VecEnv``; ``wrapper_class`` goes around each copy.
+    An id, an :class:`~sb3_bonn.common.vec_env.EnvMaker` or a function making an environment
+    (``n_envs`` copies), a plain environment (one), or a ``VecEnv`` (as it is), as a monitored
+    ``VecEnv``.
 
-    The ``Monitor`` sits under ``wrapper_class`` whatever the source, as ``make_vec_env`` puts
-    it, so SB3's episode statistics (``rollout/ep_rew_mean``, ``evaluate_policy``,
-    ``EvalCallback``) are the task's reward, not BONN's budgeted one.
+    An id or an ``EnvMaker`` whose environment has a batched form (``sb3_bonn_envs.make_batched``:
+    CartPole, the rooms, the maze) becomes that batched environment behind
+    :class:`~sb3_bonn.common.vec_env.GymnasiumVecEnv` and SB3's ``VecMonitor``, its copies seeded
+    ``seed, seed + 1, ...`` as ``make_vec_env`` seeds its copies, so that copy ``i`` lives the
+    episodes the ``DummyVecEnv`` of single environments would. Otherwise the ``Monitor`` sits on
+    each copy, as ``make_vec_env`` puts it. Either way SB3's episode statistics
+    (``rollout/ep_rew_mean``, ``evaluate_policy``, ``EvalCallback``) are the task's reward, not
+    BONN's budgeted one, which is added above them.
 
     :param env: the environment source.
     :param n_envs: copies of an id or of a function.
     :param seed: the environments' seed (a ``VecEnv`` is seeded too).
-    :param wrapper_class: a wrapper around each copy (not around a ``VecEnv``).
     :param verbose: SB3's verbosity, for the wrapping of a plain environment.
+    :param batched: use the batched form where there is one (``False``: one environment object per copy).
     """
-    if isinstance(env, str) or (callable(env) and not isinstance(env, (gym.Env, VecEnv))):
+    maker = EnvMaker(env) if isinstance(env, str) else env if isinstance(env, EnvMaker) else None
+    vector = maker.batched(n_envs) if maker is not None and batched else None
+    if vector is not None:
+        vec_env: VecEnv = VecMonitor(GymnasiumVecEnv(vector))
+    elif isinstance(env, str) or (callable(env) and not isinstance(env, (gym.Env, VecEnv))):
         # make_vec_env asks an id for rgb_array rendering by default; training never renders, and
         # an unrendered LunarLander keeps every engine particle alive, slowing its physics ~10x.
         env_kwargs = {"render_mode": None} if isinstance(env, str) else None
-        return make_vec_env(
-            env, n_envs=n_envs, seed=seed, wrapper_class=wrapper_class, env_kwargs=env_kwargs, vec_env_cls=EpisodeVecEnv
-        )
-    if isinstance(env, VecEnv):
+        return make_vec_env(env, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, vec_env_cls=EpisodeVecEnv)
+    elif isinstance(env, VecEnv):
         vec_env = env
     else:
-        monitored = env if is_wrapped(env, Monitor) else Monitor(env)
-        vec_env = BaseAlgorithm._wrap_env(wrapper_class(monitored) if wrapper_class else monitored, verbose)
+        vec_env = BaseAlgorithm._wrap_env(env if is_wrapped(env, Monitor) else Monitor(env), verbose)
     if seed is not None:
         vec_env.seed(seed)
     return vec_env
@@ -240,9 +248,21 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
     :param max_grad_norm: clip the gradient to this global norm (``None``: no clipping), the
         critic's apart from the policy's. The authors' code clips each element to ``[-1, 1]``;
         the global norm keeps the step's direction, which element-wise clipping bends.
+    :param n_epochs: optimizer steps on each batch (not in the paper, which takes one: 1 by
+        default). Beyond the first, each step weighs the log-probability's gradient by the
+        likelihood ratio to the policy that sampled the batch, as PPO does.
+    :param clip_range: clip that ratio to ``[1 - clip_range, 1 + clip_range]`` in PPO's
+        surrogate (``None``: the plain REINFORCE loss of equation (4) when ``n_epochs`` is 1,
+        the unclipped ratio otherwise). Not in the paper.
+    :param gae_lambda: with ``baseline="value"``, advantages by GAE(lambda) from the critic
+        (:func:`~sb3_bonn.common.baselines.gae_advantages`); 1, the default, is the paper's
+        Monte-Carlo return minus the baseline, for any baseline. Not in the paper below 1.
     :param n_envs: number of parallel environments when ``env`` is an id or a function; a
         ``VecEnv`` given as it is must hold that many when ``n_envs > 1``, and a plain
         environment is one.
+    :param batched: make an id's copies as its batched environment where it has one
+        (``sb3_bonn_envs.make_batched``: CartPole, the rooms, the maze; see :func:`vectorize`);
+        ``False``: one environment object per copy in SB3's ``DummyVecEnv``.
     :param stats_window_size: number of episodes the ``rollout/`` statistics average over.
     :param tensorboard_log: TensorBoard log folder (``None``: no logging).
     :param policy_kwargs: keyword arguments of the policy.
@@ -269,7 +289,11 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         ent_coef: float = 0.0,
         vf_coef: float = 0.5,
         max_grad_norm: float | None = 1.0,
+        n_epochs: int = 1,
+        clip_range: float | None = None,
+        gae_lambda: float = 1.0,
         n_envs: int = 1,
+        batched: bool = True,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -292,6 +316,16 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             raise ValueError(f"ent_coef and vf_coef must be >= 0, got {ent_coef} and {vf_coef}")
         if not callable(learning_rate) and learning_rate <= 0:
             raise ValueError(f"learning_rate must be > 0, got {learning_rate}")
+        if not _is_count(n_epochs):
+            raise ValueError(f"n_epochs must be an integer >= 1, got {n_epochs!r}")
+        if clip_range is not None and not clip_range > 0:
+            raise ValueError(f"clip_range must be > 0 or None, got {clip_range}")
+        if not 0.0 <= gae_lambda <= 1.0:
+            raise ValueError(f"gae_lambda must be in [0, 1], got {gae_lambda}")
+        if gae_lambda < 1.0 and baseline != "value":
+            raise ValueError(
+                f"gae_lambda={gae_lambda} bootstraps from the critic: it needs baseline='value', not {baseline!r}"
+            )
         copies = env_copies(env, n_envs)
         if n_envs > 1 and copies != n_envs:
             raise ValueError(
@@ -305,6 +339,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
                 stacklevel=2,
             )
         self.moving_average = MovingAverageBaseline(baseline_rate)
+        self.batched = batched
         if env is not None:
             env = self.prepare_env(env, n_envs=n_envs, seed=seed)
         super().__init__(
@@ -313,7 +348,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             learning_rate=learning_rate,
             n_steps=n_episodes,
             gamma=gamma,
-            gae_lambda=1.0,
+            gae_lambda=gae_lambda,
             ent_coef=ent_coef,
             vf_coef=vf_coef,
             max_grad_norm=max_grad_norm,  # type: ignore[arg-type]
@@ -333,26 +368,32 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         self.baseline = baseline
         self.baseline_rate = baseline_rate
         self.normalize_advantage = normalize_advantage
+        self.n_epochs = n_epochs
+        self.clip_range = clip_range
         self.ep_acquisition_buffer: deque[tuple[float, int]] = deque(maxlen=stats_window_size)
         if _init_setup_model:
             self._setup_model()
 
     # ----------------------------------------------------------------------------- environment
-    def _wrap_base_env(self, env: gym.Env) -> gym.Env:
-        """What a subclass puts around a plain environment before it is vectorised (nothing here)."""
-        return env
+    def _wrap_vec_env(self, vec_env: VecEnv) -> VecEnv:
+        """What a subclass puts around the vectorised environment (nothing here)."""
+        return vec_env
 
-    def prepare_env(self, env: EnvSource, n_envs: int = 1, seed: int | None = None) -> VecEnv:
+    def prepare_env(self, env: EnvSource, n_envs: int = 1, seed: int | None = None, batched: bool | None = None) -> VecEnv:
         """
         Turn an id or an environment into the ``VecEnv`` this algorithm trains and evaluates on.
 
-        :param env: a registered id or a function that makes an environment (copied ``n_envs``
-            times), a ``gymnasium.Env``, or a ``VecEnv`` (used as it is).
+        :param env: a registered id, an :class:`~sb3_bonn.common.vec_env.EnvMaker` or a function
+            that makes an environment (copied ``n_envs`` times), a ``gymnasium.Env``, or a
+            ``VecEnv`` (used as it is).
         :param n_envs: number of copies of an id or a function.
         :param seed: seed of the copies.
+        :param batched: take an environment's batched form where it has one (see :func:`vectorize`;
+            ``None``: the model's ``batched``).
         :return: the vectorised environment.
         """
-        vec_env = vectorize(env, n_envs, seed, self._wrap_base_env, getattr(self, "verbose", 0))
+        batched = getattr(self, "batched", True) if batched is None else batched
+        vec_env = self._wrap_vec_env(vectorize(env, n_envs, seed, getattr(self, "verbose", 0), batched))
         monitored = [i for i, wrapped in enumerate(vec_env.env_is_wrapped(Monitor)) if wrapped]
         if monitored and not all(vec_env.get_attr("allow_early_resets", monitored)):
             # Refused now rather than at the second update: every collection resets all the
@@ -491,12 +532,17 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         """The rewards the returns are computed from, ``(T, B)``: the environment's, here."""
         return batch.rewards
 
-    def _advantages(self, returns: np.ndarray, mask: np.ndarray, values: th.Tensor) -> th.Tensor:
-        """``R_t - b_t`` for the chosen baseline (the moving average is updated after it is read)."""
+    def _advantages(
+        self, returns: np.ndarray, mask: np.ndarray, values: th.Tensor, rewards: np.ndarray | None = None
+    ) -> th.Tensor:
+        """``R_t - b_t`` for the chosen baseline (the moving average is updated after it is read), or GAE's estimates."""
         if self.baseline == "moving_average":
             base = self.moving_average(returns.shape[0])[:, None]
             self.moving_average.update(returns, mask)
             advantages = th.as_tensor(returns - base, dtype=th.float32, device=self.device)
+        elif self.baseline == "value" and self.gae_lambda < 1.0:
+            gae = gae_advantages(rewards, values.detach().cpu().numpy(), mask, self.gamma, self.gae_lambda)
+            advantages = th.as_tensor(gae, dtype=th.float32, device=self.device)
         elif self.baseline == "value":
             advantages = th.as_tensor(returns, dtype=th.float32, device=self.device) - values.detach()
         else:
@@ -507,34 +553,45 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         return advantages
 
     def train(self) -> None:
-        """One optimizer step of equation (4) on the collected batch of episodes."""
+        """
+        The update of equation (4) on the collected batch of episodes: one optimizer step, or
+        ``n_epochs`` on PPO's (clipped) surrogate when asked.
+        """
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         batch = self.rollout_buffer.get()
         mask_np = batch.mask.cpu().numpy()
-        returns = discounted_returns(self._training_rewards(batch), mask_np, self.gamma)
-        evaluation = self.policy.evaluate_episodes(batch.observations, batch.actions)
-        advantages = self._advantages(returns, mask_np, evaluation.values)
-
+        rewards = self._training_rewards(batch)
+        returns = discounted_returns(rewards, mask_np, self.gamma)
+        returns_t = th.as_tensor(returns, dtype=th.float32, device=self.device)
         mask = batch.mask.float()
-        policy_loss = -step_mean(evaluation.log_prob * advantages, mask)
-        entropy = step_mean(evaluation.entropy, mask)
-        loss = policy_loss - self.ent_coef * entropy - self._extra_bonus(evaluation, mask)
-        if self.baseline == "value":
-            returns_t = th.as_tensor(returns, dtype=th.float32, device=self.device)
-            value_loss = step_mean((returns_t - evaluation.values) ** 2, mask)
-            loss = loss + self.vf_coef * value_loss
-            self.logger.record("train/value_loss", value_loss.item())
-
-        self.policy.optimizer.zero_grad()
-        loss.backward()
-        # The critic is clipped on its own: its loss is on the scale of squared returns and would
-        # otherwise take the whole norm budget from the policy.
-        max_norm = self.max_grad_norm if self.max_grad_norm is not None else float("inf")
-        critic = set(self.policy.value_net.parameters())
-        grad_norm = th.nn.utils.clip_grad_norm_([p for p in self.policy.parameters() if p not in critic], max_norm)
-        th.nn.utils.clip_grad_norm_(list(critic), max_norm)
-        self.policy.optimizer.step()
+        evaluation = self.policy.evaluate_episodes(batch.observations, batch.actions)
+        advantages = self._advantages(returns, mask_np, evaluation.values, rewards)
+        old_log_prob = evaluation.log_prob.detach()
+        surrogate = self.n_epochs > 1 or self.clip_range is not None
+        for epoch in range(self.n_epochs):
+            if epoch > 0:
+                evaluation = self.policy.evaluate_episodes(batch.observations, batch.actions)
+            if surrogate:
+                ratio = th.exp(evaluation.log_prob - old_log_prob)
+                clipped = ratio if self.clip_range is None else ratio.clamp(1 - self.clip_range, 1 + self.clip_range)
+                policy_loss = -step_mean(th.min(ratio * advantages, clipped * advantages), mask)
+            else:
+                policy_loss = -step_mean(evaluation.log_prob * advantages, mask)
+            entropy = step_mean(evaluation.entropy, mask)
+            loss = policy_loss - self.ent_coef * entropy - self._extra_bonus(evaluation, mask)
+            if self.baseline == "value":
+                value_loss = step_mean((returns_t - evaluation.values) ** 2, mask)
+                loss = loss + self.vf_coef * value_loss
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            # The critic is clipped on its own: its loss is on the scale of squared returns and would
+            # otherwise take the whole norm budget from the policy.
+            max_norm = self.max_grad_norm if self.max_grad_norm is not None else float("inf")
+            critic = set(self.policy.value_net.parameters())
+            grad_norm = th.nn.utils.clip_grad_norm_([p for p in self.policy.parameters() if p not in critic], max_norm)
+            th.nn.utils.clip_grad_norm_(list(critic), max_norm)
+            self.policy.optimizer.step()
         self._n_updates += 1
 
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
@@ -543,6 +600,15 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         self.logger.record("train/entropy", entropy.item())
         self.logger.record("train/grad_norm", grad_norm.item())
         self.logger.record("train/episodes", len(batch.lengths))
+        if self.baseline == "value":
+            self.logger.record("train/value_loss", value_loss.item())
+        if surrogate:
+            with th.no_grad():
+                log_ratio = evaluation.log_prob - old_log_prob
+                self.logger.record("train/approx_kl", step_mean(th.exp(log_ratio) - 1 - log_ratio, mask).item())
+                if self.clip_range is not None:
+                    outside = (th.abs(th.exp(log_ratio) - 1) > self.clip_range).float()
+                    self.logger.record("train/clip_fraction", step_mean(outside, mask).item())
         for key, value in self.policy.batch_statistics(batch.actions.cpu().numpy(), mask_np).items():
             self.logger.record(key, value)
 

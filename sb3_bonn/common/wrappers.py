@@ -38,13 +38,131 @@ def _flat_bounds(space: spaces.Space) -> tuple[np.ndarray, np.ndarray]:
 
 def _flattener(space: spaces.Space) -> Callable[[Any], Any] | None:
     """
-    A fast function doing what :func:`gymnasium.spaces.flatten` does for ``space``, or ``None``
-    where a value of ``space`` is flat already (a 1-D ``Box`` or ``MultiBinary``): the wrapper
-    then takes it as it is, which saves a call per key and step on the rooms.
+    A function doing what :func:`gymnasium.spaces.flatten` does for ``space``, on one value or on
+    a batch of them (leading axes kept), or ``None`` where a value is flat already (a 1-D ``Box``
+    or ``MultiBinary``): the split then takes it as it is, which saves a call per key and step.
+
+    :raises TypeError: for a space that has no flat form here (nested, text, graphs, ...).
     """
     if isinstance(space, (spaces.Box, spaces.MultiBinary)):
-        return None if len(space.shape) == 1 else np.ravel
-    return lambda value: spaces.flatten(space, value)
+        if len(space.shape) == 1:
+            return None
+        n_axes = len(space.shape)
+        return lambda value: np.reshape(value, (*np.shape(value)[: np.ndim(value) - n_axes], -1))
+    if isinstance(space, spaces.Discrete):
+        eye, start = np.eye(int(space.n), dtype=np.float32), int(space.start)
+        return lambda value: eye[np.asarray(value) - start]
+    if isinstance(space, spaces.MultiDiscrete) and space.nvec.ndim == 1:
+        eyes, starts = [np.eye(int(n), dtype=np.float32) for n in space.nvec], space.start
+        return lambda value: np.concatenate(
+            [eye[np.asarray(value)[..., i] - starts[i]] for i, eye in enumerate(eyes)], axis=-1
+        )
+    raise TypeError(f"a {type(space).__name__} observation cannot be flattened into x or y")
+
+
+class ObservationSplit:
+    """
+    How an environment's observation is cut into ``{"x", "y"}``, ``x`` ending with the one-hot of
+    the previous action: one home for :class:`AcquisitionWrapper` (one observation) and
+    :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` (a batch of them).
+
+    :param space: the environment's observation space, a ``Box`` (or another flat space) or a flat ``Dict``.
+    :param low_level: what goes to ``x`` (see :class:`AcquisitionWrapper`).
+    :param n_actions: the number of actions, whose one-hot ends ``x``.
+    """
+
+    def __init__(self, space: spaces.Space, low_level: LowLevel, n_actions: int) -> None:
+        low_level = as_low_level(low_level)
+        self.keyed = isinstance(space, spaces.Dict)
+        if self.keyed:
+            assert isinstance(space, spaces.Dict)
+            for key, sub in space.spaces.items():
+                if isinstance(sub, (spaces.Dict, spaces.Tuple)):
+                    raise ValueError(f"nested observation spaces are not supported: key {key!r} is a {type(sub).__name__}")
+            keys = list(space.spaces)
+            if low_level is None:
+                x_keys: list[str] = []
+            else:
+                x_keys = list(low_level)
+                missing = [k for k in x_keys if k not in space.spaces]
+                if missing:
+                    raise KeyError(f"low_level keys {missing} are not in the observation space (keys: {keys})")
+                if len(set(x_keys)) != len(x_keys):
+                    raise ValueError(f"low_level has repeated keys: {x_keys}")
+            y_keys = [k for k in keys if k not in x_keys]
+            if not y_keys:
+                raise ValueError("low_level takes every key: nothing is left for the high-level observation y")
+            self.x_parts = [(k, self._key_flattener(k, space.spaces[k])) for k in x_keys]
+            self.y_parts = [(k, self._key_flattener(k, space.spaces[k])) for k in y_keys]
+
+            def bounds(ks: list[str]) -> tuple[np.ndarray, np.ndarray]:
+                parts = [_flat_bounds(space.spaces[k]) for k in ks]
+                empty = np.zeros(0, np.float32)
+                return (
+                    np.concatenate([p[0] for p in parts]) if parts else empty,
+                    np.concatenate([p[1] for p in parts]) if parts else empty,
+                )
+
+            (x_low, x_high), (y_low, y_high) = bounds(x_keys), bounds(y_keys)
+        elif isinstance(space, (spaces.Box, spaces.Discrete, spaces.MultiBinary, spaces.MultiDiscrete)):
+            low, high = _flat_bounds(space)
+            size = low.shape[0]
+            if low_level is None:
+                x_idx = np.zeros(0, dtype=np.int64)
+            else:
+                if any(isinstance(i, str) for i in low_level):
+                    raise TypeError(f"low_level for a {type(space).__name__} observation must be indices, got {low_level}")
+                x_idx = np.asarray(list(low_level), dtype=np.int64)
+                bad = [int(i) for i in x_idx if not -size <= i < size]
+                if bad:
+                    raise IndexError(f"low_level indices {bad} are out of range for an observation of size {size}")
+                x_idx = x_idx % size
+                if len(set(x_idx.tolist())) != len(x_idx):
+                    raise ValueError(f"low_level has repeated indices: {list(low_level)}")
+            y_idx = np.setdiff1d(np.arange(size), x_idx)
+            if y_idx.size == 0:
+                raise ValueError("low_level takes every index: nothing is left for the high-level observation y")
+            self.x_index, self.y_index = x_idx, y_idx
+            self.flatten = _flattener(space)
+            x_low, x_high, y_low, y_high = low[x_idx], high[x_idx], low[y_idx], high[y_idx]
+        else:
+            raise TypeError(f"unsupported observation space {space}: use a Box or a flat Dict")
+        self.observation_space = spaces.Dict(
+            {
+                "x": spaces.Box(
+                    np.concatenate([x_low, np.zeros(n_actions, np.float32)]),
+                    np.concatenate([x_high, np.ones(n_actions, np.float32)]),
+                    dtype=np.float32,
+                ),
+                "y": spaces.Box(y_low, y_high, dtype=np.float32),
+            }
+        )
+
+    @staticmethod
+    def _key_flattener(key: str, space: spaces.Space) -> Callable[[Any], Any] | None:
+        try:
+            return _flattener(space)
+        except TypeError as error:
+            raise TypeError(f"the observation's key {key!r}: {error}") from None
+
+    def __call__(self, obs: Any, prev_action: np.ndarray) -> dict[str, np.ndarray]:
+        """
+        ``{"x": [x part, prev_action], "y": y part}`` of one observation, or of a batch (then
+        ``prev_action`` is ``(n, n_actions)``).
+
+        :param obs: the environment's observation(s).
+        :param prev_action: the one-hot of the previous action(s), zeros at an episode's start.
+        """
+        if self.keyed:
+            x_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.x_parts]
+            y_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.y_parts]
+            x = np.concatenate([*x_parts, prev_action], axis=-1, dtype=np.float32)
+            y = np.concatenate(y_parts, axis=-1, dtype=np.float32)
+        else:
+            flat = np.asarray(obs) if self.flatten is None else self.flatten(obs)
+            x = np.concatenate([flat[..., self.x_index], prev_action], axis=-1, dtype=np.float32)
+            y = flat[..., self.y_index].astype(np.float32)
+        return {"x": x, "y": y}
 
 
 def check_cost(acquisition_cost: Any) -> float:
@@ -92,7 +210,7 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
             )
         acquisition_cost = check_cost(acquisition_cost)
         low_level = as_low_level(low_level)
-        self._x_select, self._y_select, x_low, x_high, y_low, y_high = self._split(env.observation_space, low_level)
+        self.split = ObservationSplit(env.observation_space, low_level, int(env.action_space.n))
         # Recorded so that gymnasium can rebuild the wrapped environment from its spec.
         gym.utils.RecordConstructorArgs.__init__(self, acquisition_cost=acquisition_cost, low_level=low_level)
         gym.Wrapper.__init__(self, env)
@@ -101,97 +219,12 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         self.n_actions = int(env.action_space.n)
         self._action_start = int(env.action_space.start)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
-        # Resolved once: the observation space's type and each part's flattening, looked up per step otherwise.
-        base = env.observation_space
-        self._keyed = isinstance(base, spaces.Dict)
-        if self._keyed:
-            flatten = {k: _flattener(sub) for k, sub in base.spaces.items()}
-            self._x_parts = [(k, flatten[k]) for k in self._x_select]
-            self._y_parts = [(k, flatten[k]) for k in self._y_select]
-        else:
-            self._flatten_base = _flattener(base)
-        self.observation_space = spaces.Dict(
-            {
-                "x": spaces.Box(
-                    np.concatenate([x_low, np.zeros(self.n_actions, np.float32)]),
-                    np.concatenate([x_high, np.ones(self.n_actions, np.float32)]),
-                    dtype=np.float32,
-                ),
-                "y": spaces.Box(y_low, y_high, dtype=np.float32),
-            }
-        )
+        self.observation_space = self.split.observation_space
         self.action_space = spaces.MultiDiscrete([2, self.n_actions])
-
-    @staticmethod
-    def _split(space: spaces.Space, low_level: LowLevel) -> tuple[Any, Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """
-        Validate ``low_level`` against ``space`` and return how to cut an observation into x and y.
-
-        :return: the selectors of x and y (index arrays for a ``Box``, key lists for a ``Dict``)
-            and the flat bounds of each part.
-        """
-        if isinstance(space, spaces.Dict):
-            for key, sub in space.spaces.items():
-                if isinstance(sub, (spaces.Dict, spaces.Tuple)):
-                    raise ValueError(f"nested observation spaces are not supported: key {key!r} is a {type(sub).__name__}")
-            keys = list(space.spaces)
-            if low_level is None:
-                x_keys: list[str] = []
-            else:
-                x_keys = list(low_level)
-                missing = [k for k in x_keys if k not in space.spaces]
-                if missing:
-                    raise KeyError(f"low_level keys {missing} are not in the observation space (keys: {keys})")
-                if len(set(x_keys)) != len(x_keys):
-                    raise ValueError(f"low_level has repeated keys: {x_keys}")
-            y_keys = [k for k in keys if k not in x_keys]
-            if not y_keys:
-                raise ValueError("low_level takes every key: nothing is left for the high-level observation y")
-
-            def bounds(ks: list[str]) -> tuple[np.ndarray, np.ndarray]:
-                parts = [_flat_bounds(space.spaces[k]) for k in ks]
-                empty = np.zeros(0, np.float32)
-                return (
-                    np.concatenate([p[0] for p in parts]) if parts else empty,
-                    np.concatenate([p[1] for p in parts]) if parts else empty,
-                )
-
-            return (x_keys, y_keys, *bounds(x_keys), *bounds(y_keys))
-
-        if isinstance(space, (spaces.Box, spaces.Discrete, spaces.MultiBinary, spaces.MultiDiscrete)):
-            low, high = _flat_bounds(space)
-            size = low.shape[0]
-            if low_level is None:
-                x_idx = np.zeros(0, dtype=np.int64)
-            else:
-                if any(isinstance(i, str) for i in low_level):
-                    raise TypeError(f"low_level for a {type(space).__name__} observation must be indices, got {low_level}")
-                x_idx = np.asarray(list(low_level), dtype=np.int64)
-                bad = [int(i) for i in x_idx if not -size <= i < size]
-                if bad:
-                    raise IndexError(f"low_level indices {bad} are out of range for an observation of size {size}")
-                x_idx = x_idx % size
-                if len(set(x_idx.tolist())) != len(x_idx):
-                    raise ValueError(f"low_level has repeated indices: {list(low_level)}")
-            y_idx = np.setdiff1d(np.arange(size), x_idx)
-            if y_idx.size == 0:
-                raise ValueError("low_level takes every index: nothing is left for the high-level observation y")
-            return (x_idx, y_idx, low[x_idx], high[x_idx], low[y_idx], high[y_idx])
-
-        raise TypeError(f"unsupported observation space {space}: use a Box or a flat Dict")
 
     def _observation(self, obs: Any) -> dict[str, np.ndarray]:
         """Cut a base observation into ``{"x": ..., "y": ...}``; ``x`` ends with the previous action."""
-        if self._keyed:
-            x_parts = [obs[k] if f is None else f(obs[k]) for k, f in self._x_parts]
-            y_parts = [obs[k] if f is None else f(obs[k]) for k, f in self._y_parts]
-            x = np.concatenate([*x_parts, self._prev_action], dtype=np.float32)
-            y = np.concatenate(y_parts, dtype=np.float32)
-        else:
-            flat = np.asarray(obs) if self._flatten_base is None else self._flatten_base(obs)
-            x = np.concatenate([flat[self._x_select], self._prev_action], dtype=np.float32)
-            y = flat[self._y_select].astype(np.float32)
-        return {"x": x, "y": y}
+        return self.split(obs, self._prev_action)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

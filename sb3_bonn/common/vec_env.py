@@ -1,0 +1,229 @@
+"""Many environments as arrays: gymnasium's batched environments behind SB3's ``VecEnv``, and
+BONN's acquisition step at the ``VecEnv`` level.
+
+A batched environment (a ``gymnasium.vector.VectorEnv`` that steps all its copies in one numpy
+call, such as ``sb3_bonn_envs``' rooms, maze and CartPole) costs a few microseconds a step for
+all its copies, where SB3's ``DummyVecEnv`` calls each copy and its wrappers in turn (about 25 us
+per copy and step here). SB3 takes no gymnasium ``VectorEnv``: :class:`GymnasiumVecEnv` is the
+adapter, and :class:`AcquisitionVecEnv` does for a whole ``VecEnv`` what
+:class:`~sb3_bonn.AcquisitionWrapper` does for one environment.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.registration import load_env_creator
+from gymnasium.vector import AutoresetMode, VectorEnv
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+from sb3_bonn.common.wrappers import ActionNoiseWrapper, LowLevel, ObservationSplit, as_low_level, check_cost
+from sb3_bonn_envs import make_batched
+from sb3_bonn_envs.noise import check_epsilon
+
+
+class GymnasiumVecEnv(VecEnv):
+    """
+    A gymnasium ``VectorEnv`` as an SB3 ``VecEnv``: SB3's step semantics (an ended episode's copy
+    returns the first observation of the next one, the last in ``info["terminal_observation"]``,
+    ``info["TimeLimit.truncated"]`` for a time limit), a list of info dicts, and its copies seeded
+    ``seed, seed + 1, ...`` at the next reset as ``make_vec_env`` seeds its copies.
+
+    The vector environment must reset its copies in the step that ends their episode
+    (``AutoresetMode.SAME_STEP``): with gymnasium's default ``NEXT_STEP`` the step after an end
+    is a reset with no reward, which SB3 would count as a step of the next episode.
+
+    :param vector_env: the batched environment.
+    :raises ValueError: for another autoreset mode.
+    """
+
+    def __init__(self, vector_env: VectorEnv) -> None:
+        mode = vector_env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        if mode != AutoresetMode.SAME_STEP:
+            raise ValueError(
+                f"{type(vector_env).__name__} resets its environments in autoreset mode {mode}: SB3's VecEnv "
+                "semantics need AutoresetMode.SAME_STEP (e.g. vector_kwargs={'autoreset_mode': AutoresetMode.SAME_STEP})"
+            )
+        self.vector_env = vector_env
+        self.render_mode = vector_env.render_mode
+        super().__init__(vector_env.num_envs, vector_env.single_observation_space, vector_env.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> VecEnvObs:
+        seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
+        options = self._options[0] if self._options and self._options[0] else None
+        obs, infos = self.vector_env.reset(seed=seeds, options=options)
+        self.reset_infos = self._unbatch(infos)
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, terminated, truncated, infos = self.vector_env.step(self._actions)
+        dones = np.logical_or(terminated, truncated)
+        step_infos = self._unbatch(infos)
+        if dones.any():
+            finals = self._unbatch(infos["final_info"]) if "final_info" in infos else step_infos
+            for i in np.flatnonzero(dones):
+                # The top-level info of a copy that reset is its reset info; SB3 gives the step's.
+                self.reset_infos[i] = step_infos[i]
+                step_infos[i] = finals[i]
+                step_infos[i]["terminal_observation"] = infos["final_obs"][i]
+        for i, info in enumerate(step_infos):
+            info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        return obs, np.asarray(rewards, dtype=np.float32), dones, step_infos
+
+    def _unbatch(self, infos: dict[str, Any]) -> list[dict[str, Any]]:
+        """Gymnasium's dict of batched infos (``_key`` masks say which copies have a key) as one dict per copy."""
+        out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for key, value in infos.items():
+            if key.startswith("_") or key in ("final_obs", "final_info"):
+                continue
+            mask = infos.get(f"_{key}")
+            if isinstance(value, dict):
+                for i, sub in enumerate(self._unbatch(value)):
+                    if mask is None or mask[i]:
+                        out[i][key] = sub
+                continue
+            for i in range(self.num_envs) if mask is None else np.flatnonzero(mask):
+                out[i][key] = value[i]
+        return out
+
+    def close(self) -> None:
+        self.vector_env.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """The batched environment's attribute, once per copy asked for (its copies have no objects of their own)."""
+        return [getattr(self.vector_env, attr_name)] * len(self._get_indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self.vector_env, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        result = getattr(self.vector_env, method_name)(*method_args, **method_kwargs)
+        return [result] * len(self._get_indices(indices))
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        """A batched environment's copies are not gymnasium environments: none is wrapped."""
+        return [False] * len(self._get_indices(indices))
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None] * self.num_envs
+
+
+class AcquisitionVecEnv(VecEnvWrapper):
+    """
+    :class:`~sb3_bonn.AcquisitionWrapper` for a whole ``VecEnv``, in one call per step (Section 4
+    of the paper): observations ``{"x", "y"}`` cut as the wrapper cuts them, ``x`` ending with the
+    one-hot of the previous action (zeros at an episode's start), the joint action
+    ``(sigma, a)`` in ``MultiDiscrete([2, n])``, the reward ``r - acquisition_cost * sigma`` and
+    ``info["task_reward"]``, ``info["acquired"]``. The environments' own ``Monitor`` or a
+    ``VecMonitor`` under it records the task's reward.
+
+    :param venv: the environments, with a ``Discrete`` action space.
+    :param acquisition_cost: lambda, the price of one acquisition.
+    :param low_level: what goes to ``x``; ``None`` is the blind setting.
+    """
+
+    def __init__(self, venv: VecEnv, acquisition_cost: float, low_level: LowLevel = None) -> None:
+        if not isinstance(venv.action_space, spaces.Discrete):
+            raise TypeError(
+                f"AcquisitionVecEnv needs a Discrete action space, got {venv.action_space}: "
+                "the acquisition decision is joined to a discrete action"
+            )
+        self.acquisition_cost = check_cost(acquisition_cost)
+        self.low_level = as_low_level(low_level)
+        self.n_actions = int(venv.action_space.n)
+        self._action_start = int(venv.action_space.start)
+        self.split = ObservationSplit(venv.observation_space, self.low_level, self.n_actions)
+        super().__init__(venv, self.split.observation_space, spaces.MultiDiscrete([2, self.n_actions]))
+        self._eye = np.eye(self.n_actions, dtype=np.float32)
+        self._prev_action = np.zeros((self.num_envs, self.n_actions), dtype=np.float32)
+        self._sigma = np.zeros(self.num_envs, dtype=np.int64)
+        self._a = np.zeros(self.num_envs, dtype=np.int64)
+
+    def reset(self) -> VecEnvObs:
+        obs = self.venv.reset()
+        self.reset_infos = self.venv.reset_infos
+        self._prev_action[:] = 0.0
+        return self.split(obs, self._prev_action)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs, 2) or actions.dtype.kind not in "iu":
+            raise ValueError(
+                f"the actions must be (sigma, a) integer pairs of shape ({self.num_envs}, 2), got {actions.shape}"
+            )
+        sigma, a = actions[:, 0], actions[:, 1]
+        if ((sigma != 0) & (sigma != 1)).any() or (a < 0).any() or (a >= self.n_actions).any():
+            # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
+            raise ValueError(f"the actions must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {actions.tolist()}")
+        self._sigma, self._a = sigma.astype(np.int64), a.astype(np.int64)
+        self.venv.step_async(self._a + self._action_start)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self.reset_infos = self.venv.reset_infos
+        taken = self._eye[self._a]
+        for i in np.flatnonzero(dones):
+            # The last observation of an episode followed this step's action, as the wrapper's would.
+            terminal = infos[i].get("terminal_observation")
+            if terminal is not None:
+                infos[i]["terminal_observation"] = self.split(terminal, taken[i])
+        for info, reward, sigma in zip(infos, rewards.tolist(), self._sigma.tolist(), strict=True):
+            info["task_reward"] = reward
+            info["acquired"] = sigma
+        self._prev_action = np.where(dones[:, None], 0.0, taken).astype(np.float32)
+        budgeted = (rewards.astype(np.float64) - self.acquisition_cost * self._sigma).astype(np.float32)
+        return self.split(obs, self._prev_action), budgeted, dones, infos
+
+
+class EnvMaker:
+    """
+    An environment id with the paper's epsilon action noise (Section 5.2): through the
+    environment's own ``epsilon`` keyword where it has one (the rooms, the maze), otherwise
+    through :class:`~sb3_bonn.ActionNoiseWrapper` (CartPole, LunarLander). Called, it makes one
+    environment; :meth:`batched` makes the batched version where one exists.
+
+    :param env_id: a registered id.
+    :param epsilon: the probability that an action is replaced by a random one.
+    :raises gymnasium.error.Error: for an id that is not registered.
+    """
+
+    def __init__(self, env_id: str, epsilon: float = 0.0) -> None:
+        spec = gym.spec(env_id)  # an unknown id fails here, before any work
+        self.env_id = env_id
+        self.epsilon = check_epsilon(epsilon)
+        creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
+        self.own_noise = "epsilon" in inspect.signature(creator).parameters
+
+    def __call__(self) -> gym.Env:
+        if self.epsilon == 0.0:
+            return gym.make(self.env_id)
+        if self.own_noise:
+            return gym.make(self.env_id, epsilon=self.epsilon)
+        return ActionNoiseWrapper(gym.make(self.env_id), self.epsilon)
+
+    def batched(self, num_envs: int) -> VectorEnv | None:
+        """
+        ``num_envs`` copies as one batched environment (``sb3_bonn_envs.make_batched``), or
+        ``None`` where the environment has none (LunarLander: its Box2D physics steps one world
+        at a time).
+
+        :param num_envs: copies.
+        """
+        return make_batched(self.env_id, num_envs, epsilon=self.epsilon)
+
+    def __repr__(self) -> str:
+        return f"EnvMaker({self.env_id!r}, epsilon={self.epsilon})"
