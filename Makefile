@@ -31,7 +31,7 @@ demo: install
 	$(PY) benchmarks/cartpole.py --seeds 1 --workers 2 --out benchmarks/results/demo
 
 bench-speed: install
-	$(PY) benchmarks/speed.py --n-envs 8 --timesteps 100000 --rounds 3 --recurrent-ppo
+	$(PY) benchmarks/speed.py --envs CartPole-v0 Rooms3x3-v0 LunarLander-v3 --timesteps 100000 --rounds 3
 
 bench-cartpole: install
 	$(PY) benchmarks/cartpole.py --seeds 5 --workers 2

@@ -16,6 +16,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_bonn.benchmark import TABLE1_ALGOS
 from sb3_bonn.bonn import BONN
+from sb3_bonn.common.callbacks import ProgressLine
 from sb3_bonn.common.evaluation import evaluate, evaluation_seed
 from sb3_bonn.zoo import ALGOS, load_model, make_env_source, parse_policy_kwargs, train
 
@@ -233,6 +234,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 hyperparams=args.hyperparams,
                 overrides=dict(args.set),
                 progress_bar=args.progress_bar,
+                callback=None if args.progress_bar else ProgressLine(f"{args.algo} {args.env}"),
             )
             print(f"trained {args.algo} on {args.env}: {model.num_timesteps} steps in {time.perf_counter() - start:.1f} s")
             if args.save:
