@@ -107,3 +107,37 @@ def test_bonn_takes_a_plain_vec_env_and_puts_the_acquisition_step_around_it() ->
     # ...and a plain VecEnv under a VecMonitor is taken the same way.
     model.set_env(VecMonitor(make_vec_env("CartPole-v0", n_envs=4)))
     assert isinstance(model.env, AcquisitionVecEnv)
+
+
+class _BadShape(gym.vector.VectorEnv):
+    """A batched environment whose observations lose their batch axis."""
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self) -> None:
+        self.num_envs = 2
+        self.single_observation_space = gym.spaces.Box(-1, 1, (3,))
+        self.single_action_space = gym.spaces.Discrete(2)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, 2)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, 2)
+
+    def reset(self, *, seed=None, options=None):
+        return np.zeros(3, np.float32), {}
+
+
+def test_the_adapter_refuses_observations_of_another_shape() -> None:
+    with pytest.raises(ValueError, match=r"an array of shape \(3,\) as its observation.*\(2, 3\)"):
+        GymnasiumVecEnv(_BadShape()).reset()
+
+
+def test_nan_from_the_environment_stops_the_collection_with_the_model_intact() -> None:
+    class NaNReward(gym.Wrapper):
+        def step(self, action):
+            obs, _, terminated, truncated, info = self.env.step(action)
+            return obs, float("nan"), terminated, truncated, info
+
+    model = BONN("BonnPolicy", make_vec_env("CartPole-v1", n_envs=2, wrapper_class=NaNReward), n_episodes=2)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    with pytest.raises(ValueError, match=r"NaN or an infinity in rewards of environments \[0, 1\]"):
+        model.learn(100)
+    assert all(np.array_equal(a, b.detach()) for a, b in zip(before, model.policy.parameters(), strict=True))

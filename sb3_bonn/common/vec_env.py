@@ -59,6 +59,7 @@ class GymnasiumVecEnv(VecEnv):
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
         options = self._options[0] if self._options and self._options[0] else None
         obs, infos = self.vector_env.reset(seed=seeds, options=options)
+        self._check_obs(obs, "reset")
         self.reset_infos = self._unbatch(infos)
         self._reset_seeds()
         self._reset_options()
@@ -69,6 +70,7 @@ class GymnasiumVecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, terminated, truncated, infos = self.vector_env.step(self._actions)
+        self._check_obs(obs, "step")
         dones = np.logical_or(terminated, truncated)
         step_infos = self._unbatch(infos)
         if dones.any():
@@ -81,6 +83,24 @@ class GymnasiumVecEnv(VecEnv):
         for i, info in enumerate(step_infos):
             info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         return obs, np.asarray(rewards, dtype=np.float32), dones, step_infos
+
+    def _check_obs(self, obs: Any, where: str) -> None:
+        """Refuse observations that are not arrays of the declared shape (cheap: one comparison per key)."""
+        space = self.observation_space
+        parts = (
+            [(k, obs.get(k) if isinstance(obs, dict) else None, s) for k, s in space.spaces.items()]
+            if isinstance(space, spaces.Dict)
+            else [("", obs, space)]
+        )
+        for key, value, sub in parts:
+            expected = (self.num_envs, *sub.shape)
+            if not isinstance(value, np.ndarray) or value.shape != expected:
+                got = type(value).__name__ if not isinstance(value, np.ndarray) else f"an array of shape {value.shape}"
+                name = f"observation[{key!r}]" if key else "observation"
+                raise ValueError(
+                    f"{type(self.vector_env).__name__}.{where} returned {got} as its {name}, "
+                    f"where {self.observation_space} asks for arrays of shape {expected}"
+                )
 
     def _unbatch(self, infos: dict[str, Any]) -> list[dict[str, Any]]:
         """Gymnasium's dict of batched infos (``_key`` masks say which copies have a key) as one dict per copy."""
