@@ -22,9 +22,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import torch as th
+from gymnasium import spaces
 from stable_baselines3 import A2C
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_bonn.benchmark import machine_description
 from sb3_bonn.cli import count, step_count
@@ -43,8 +46,19 @@ def builders(env_id: str, recurrent_ppo: bool) -> dict[str, tuple[Callable[[], A
     :param recurrent_ppo: include sb3-contrib's RecurrentPPO (its defaults, 8 environments).
     """
     cost = COSTS.get(env_id, 0.5)
+
+    def peer_env() -> VecEnv:
+        # Unrendered, as the project's own environments are (a LunarLander made for rgb_array
+        # keeps its engine particles and runs ten times slower).
+        return make_vec_env(env_id, n_envs=8, seed=0, env_kwargs={"render_mode": None})
+
+    dict_obs = isinstance(gym.make(env_id).observation_space, spaces.Dict)
+
+    def a2c() -> A2C:
+        return A2C("MultiInputPolicy" if dict_obs else "MlpPolicy", peer_env(), seed=0)
+
     contenders: dict[str, tuple[Callable[[], Any], float]] = {
-        "A2C MlpPolicy": (lambda: A2C("MlpPolicy", make_vec_env(env_id, n_envs=8, seed=0), seed=0), 1.0),
+        "A2C MlpPolicy": (a2c, 1.0),
         "BONN": (lambda: build("bonn", env_id, seed=0, acquisition_cost=cost)[0], 1.0),
         "BONN reference path": (
             lambda: build("bonn", env_id, seed=0, acquisition_cost=cost, overrides=REFERENCE_PATH)[0],
@@ -57,7 +71,7 @@ def builders(env_id: str, recurrent_ppo: bool) -> dict[str, tuple[Callable[[], A
 
         # Two orders of magnitude slower: a tenth of the budget still runs for a minute.
         contenders["RecurrentPPO (defaults)"] = (
-            lambda: RecurrentPPO("MlpLstmPolicy", make_vec_env(env_id, n_envs=8, seed=0), seed=0),
+            lambda: RecurrentPPO("MultiInputLstmPolicy" if dict_obs else "MlpLstmPolicy", peer_env(), seed=0),
             0.1,
         )
     return contenders

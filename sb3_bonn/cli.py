@@ -134,6 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("train", help="train BONN or R-PG")
     tr.add_argument("--algo", choices=sorted(ALGOS), required=True, help="recurrent_ppo: sb3-contrib's, as a peer")
     tr.add_argument("--acquisition-cost", type=float, help="lambda, the cost of acquiring y (BONN)")
+    tr.add_argument("--target-obs-rate", type=float,
+                    help="BONN: keep acquisitions / steps at this rate, lambda moved by a Lagrange multiplier from 0 "
+                         "(replaces the file's lambda schedule; not in the paper)")  # fmt: skip
     _add_env_flags(tr)
     tr.add_argument("--n-envs", type=count(1))
     tr.add_argument("--timesteps", type=step_count, help="training steps (default: the hyperparameter file's n_timesteps)")
@@ -210,6 +213,19 @@ def _benchmark(args: argparse.Namespace) -> None:
                    low_level=args.low_level, **common)  # fmt: skip
 
 
+def target_overrides(target_obs_rate: float | None, overrides: dict[str, Any]) -> dict[str, Any]:
+    """
+    ``--set``'s keywords with ``--target-obs-rate``: the multiplier replaces the file's lambda
+    schedule (its delay and warm-up), which it would otherwise fight.
+
+    :param target_obs_rate: the rate, or ``None``.
+    :param overrides: the ``--set`` keywords.
+    """
+    if target_obs_rate is None:
+        return overrides
+    return {"cost_delay": 0.0, "cost_warmup": 0.0, **overrides, "target_obs_rate": target_obs_rate}
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """
     Entry point of ``sb3-bonn``.
@@ -232,7 +248,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 n_envs=args.n_envs,
                 tensorboard_log=args.tensorboard_log,
                 hyperparams=args.hyperparams,
-                overrides=dict(args.set),
+                overrides=target_overrides(args.target_obs_rate, dict(args.set)),
                 progress_bar=args.progress_bar,
                 callback=None if args.progress_bar else ProgressLine(f"{args.algo} {args.env}"),
             )

@@ -14,7 +14,8 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 from sb3_bonn.common.buffers import EpisodeBatch
-from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, step_mean
+from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, obs_fraction, step_mean
+from sb3_bonn.common.lagrangian import PIDLagrangian
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
 from sb3_bonn.common.vec_env import AcquisitionVecEnv
 from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel, as_low_level, check_cost
@@ -55,6 +56,14 @@ class BONN(EpisodicPolicyGradient):
         top of ``ent_coef`` (which rewards the entropy of every choice). Not in the paper: it keeps
         the gate trying not to acquire where it has become sure it must, so that the actor learns
         those steps without ``y``.
+    :param target_obs_rate: the acquisition rate to keep to instead of a price: lambda in the
+        training reward becomes the Lagrange multiplier of "acquisitions / steps <= target",
+        moved after every batch by :class:`~sb3_bonn.common.lagrangian.PIDLagrangian` from 0, so
+        that no sweep of lambda is needed to reach a rate (``train/acquisition_cost`` logs it).
+        The environment's own ``acquisition_cost`` (the reward it reports) is then unused by the
+        update. Not in the paper, whose lambda is fixed; it takes no ``cost_warmup`` or
+        ``cost_delay``, which would fight the controller.
+    :param lagrangian_kwargs: the multiplier's gains (``ki``, ``kp``, ``kd``, ``initial``).
     :param kwargs: the keywords of
         :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient` (``learning_rate``,
         ``n_episodes``, ``baseline``, ``n_envs``, ``seed``, ``policy_kwargs``, ...).
@@ -75,6 +84,8 @@ class BONN(EpisodicPolicyGradient):
         cost_warmup: float = 0.0,
         cost_delay: float = 0.0,
         gate_ent_coef: float = 0.0,
+        target_obs_rate: float | None = None,
+        lagrangian_kwargs: dict[str, float] | None = None,
         **kwargs: Any,
     ) -> None:
         if acquisition_cost is not None:
@@ -86,6 +97,15 @@ class BONN(EpisodicPolicyGradient):
             raise ValueError(f"cost_delay + cost_warmup must be <= 1 (the whole training); got {cost_delay} + {cost_warmup}")
         if gate_ent_coef < 0:
             raise ValueError(f"gate_ent_coef must be >= 0, got {gate_ent_coef}")
+        if target_obs_rate is not None and (cost_warmup or cost_delay):
+            raise ValueError(
+                "target_obs_rate moves lambda by itself from 0 (acquisitions free while the rate is under the "
+                "target): it takes no cost_warmup or cost_delay schedule"
+            )
+        # Built now, so that a bad target or gain is refused before any work.
+        self.lagrangian = None if target_obs_rate is None else PIDLagrangian(target_obs_rate, **(lagrangian_kwargs or {}))
+        self.target_obs_rate = target_obs_rate
+        self.lagrangian_kwargs = lagrangian_kwargs
         self.acquisition_cost = acquisition_cost
         self.low_level = as_low_level(low_level)
         self.cost_warmup = cost_warmup
@@ -188,12 +208,19 @@ class BONN(EpisodicPolicyGradient):
         return self.gate_ent_coef * gate_entropy
 
     def _training_rewards(self, batch: EpisodeBatch) -> np.ndarray:
-        """``r - lambda_now * sigma``: the environment charged the full lambda, the warm-up gives part back."""
+        """``r - lambda_now * sigma``: the environment charged the full lambda, the warm-up (or the
+        multiplier of ``target_obs_rate``) gives part back, or charges more."""
         assert self.acquisition_cost is not None
+        sigma = self.policy.acquisitions(batch.actions.cpu().numpy())
+        if self.lagrangian is not None:
+            # The price of this batch is the one it was sampled under; the rate it shows moves the next.
+            cost_now = self.lagrangian.value
+            self.lagrangian.update(obs_fraction(sigma.sum(axis=0, where=batch.mask.cpu().numpy()), batch.lengths))
+            self.logger.record("train/acquisition_cost", cost_now)
+            return batch.rewards + (self.acquisition_cost - cost_now) * sigma * batch.mask.cpu().numpy()
         # lambda never falls back: a model that goes on learning (loaded, or with a second learn
         # call, whose progress starts again) is not retrained at a lower cost than it reached.
         cost_now = max(self.current_acquisition_cost(), self._cost_reached)
         self._cost_reached = cost_now
         self.logger.record("train/acquisition_cost", cost_now)
-        sigma = self.policy.acquisitions(batch.actions.cpu().numpy())
         return batch.rewards + (self.acquisition_cost - cost_now) * sigma * batch.mask.cpu().numpy()
