@@ -18,7 +18,7 @@ from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, obs_frac
 from sb3_bonn.common.lagrangian import PIDLagrangian
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
 from sb3_bonn.common.vec_env import AcquisitionVecEnv
-from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel, as_low_level, check_cost
+from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel, as_low_level, check_budget, check_cost
 
 DEFAULT_ACQUISITION_COST = 0.5
 
@@ -64,6 +64,9 @@ class BONN(EpisodicPolicyGradient):
         update. Not in the paper, whose lambda is fixed; it takes no ``cost_warmup`` or
         ``cost_delay``, which would fight the controller.
     :param lagrangian_kwargs: the multiplier's gains (``ki``, ``kp``, ``kd``, ``initial``).
+    :param max_acquisitions: a hard budget of acquisitions per episode, given to the acquisition
+        step that BONN puts around an environment (see :class:`~sb3_bonn.AcquisitionWrapper`);
+        an environment already wrapped keeps its own. Not in the paper.
     :param kwargs: the keywords of
         :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient` (``learning_rate``,
         ``n_episodes``, ``baseline``, ``n_envs``, ``seed``, ``policy_kwargs``, ...).
@@ -86,6 +89,7 @@ class BONN(EpisodicPolicyGradient):
         gate_ent_coef: float = 0.0,
         target_obs_rate: float | None = None,
         lagrangian_kwargs: dict[str, float] | None = None,
+        max_acquisitions: int | None = None,
         **kwargs: Any,
     ) -> None:
         if acquisition_cost is not None:
@@ -106,6 +110,7 @@ class BONN(EpisodicPolicyGradient):
         self.lagrangian = None if target_obs_rate is None else PIDLagrangian(target_obs_rate, **(lagrangian_kwargs or {}))
         self.target_obs_rate = target_obs_rate
         self.lagrangian_kwargs = lagrangian_kwargs
+        self.max_acquisitions = check_budget(max_acquisitions)
         self.acquisition_cost = acquisition_cost
         self.low_level = as_low_level(low_level)
         self.cost_warmup = cost_warmup
@@ -187,7 +192,7 @@ class BONN(EpisodicPolicyGradient):
         if self._wrapper_settings(vec_env) is not None:
             return vec_env
         assert self.acquisition_cost is not None
-        return AcquisitionVecEnv(vec_env, self.acquisition_cost, self.low_level)
+        return AcquisitionVecEnv(vec_env, self.acquisition_cost, self.low_level, getattr(self, "max_acquisitions", None))
 
     def current_acquisition_cost(self) -> float:
         """The lambda of the schedule now, delay and warm-up applied (training uses the highest reached)."""

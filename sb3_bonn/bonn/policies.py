@@ -64,7 +64,9 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     moving average) reads the inputs of the acquisition model, ``(h_{t-1}, x_t)``, which do not
     depend on the step's own choices; its gradient stops there.
 
-    :param observation_space: ``Dict({"x": Box, "y": Box})``.
+    :param observation_space: ``Dict({"x": Box, "y": Box})``, and ``"can_acquire"`` under a hard
+        budget (``AcquisitionWrapper(..., max_acquisitions=K)``): where it is 0 the gate does not
+        acquire, and its choice there counts in no log-probability nor entropy.
     :param action_space: ``MultiDiscrete([2, n])``: ``(sigma, a)``.
     :param lr_schedule: learning-rate schedule.
     :param n_x: size of the representation of ``x`` (``N_x``).
@@ -109,7 +111,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     ) -> None:
         if not (
             isinstance(observation_space, spaces.Dict)
-            and set(observation_space.spaces) == {"x", "y"}
+            and set(observation_space.spaces) in ({"x", "y"}, {"x", "y", "can_acquire"})
             and all(isinstance(s, spaces.Box) and len(s.shape) == 1 for s in observation_space.spaces.values())
         ):
             raise TypeError(
@@ -253,6 +255,10 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         acq_logit = self._acquisition_logit(self._decision_inputs(h_prev, x_repr), counters[:, 1].long())
         sigma = sample_bernoulli(acq_logit, deterministic, u_sigma)
         log_p = bernoulli_log_prob(acq_logit, sigma)
+        if "can_acquire" in obs:
+            # A hard budget spent: no acquisition, and no choice to count.
+            allowed = obs["can_acquire"][..., 0].float()
+            sigma, log_p = sigma * allowed.long(), log_p * allowed
         current = counters[:, 0].long()
         if self.n_options is None:
             option = self._option(x_repr, y_repr, o_last)
@@ -337,6 +343,10 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         decision_in = self._decision_inputs(h_prev_seq, x_repr)
         steps = th.arange(actions.shape[0], device=actions.device).unsqueeze(-1)
         log_p_sigma, ent_sigma = bernoulli_log_prob_entropy(self._acquisition_logit(decision_in, steps), sigma)
+        if "can_acquire" in obs:
+            # Where the budget was spent the gate had no choice: it is neither credited nor blamed.
+            allowed = obs["can_acquire"][..., 0].float()
+            log_p_sigma, ent_sigma = log_p_sigma * allowed, ent_sigma * allowed
         log_p_action, ent_action = categorical_log_prob_entropy(self.action_net(h_seq), actions[..., 1])
         log_p, entropy = log_p_sigma + log_p_action, ent_sigma + ent_action
         if self.n_options is not None:
@@ -402,6 +412,9 @@ class BonnKernel(PolicyKernel):
         y_repr = y if self.y_layer is None else np.maximum(K.linear(y, *self.y_layer), 0.0)
         logit = self._gate_logit(np.concatenate([h_prev, x_repr], axis=-1), counters[:, 1])
         sigma, log_p = K.sample_bernoulli(logit, uniforms[:, 0], deterministic)
+        if "can_acquire" in obs:
+            allowed = np.asarray(obs["can_acquire"])[:, 0] > 0
+            sigma, log_p = sigma * allowed, log_p * allowed
         acquired = sigma.astype(bool)[:, None]
         current = counters[:, 0].astype(np.int64)
         option_in = np.concatenate([x_repr, y_repr], axis=-1)

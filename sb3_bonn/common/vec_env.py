@@ -154,9 +154,12 @@ class AcquisitionVecEnv(VecEnvWrapper):
     :param venv: the environments, with a ``Discrete`` action space.
     :param acquisition_cost: lambda, the price of one acquisition.
     :param low_level: what goes to ``x``; ``None`` is the blind setting.
+    :param max_acquisitions: a hard budget of acquisitions per episode, as the wrapper's.
     """
 
-    def __init__(self, venv: VecEnv, acquisition_cost: float, low_level: LowLevel = None) -> None:
+    def __init__(
+        self, venv: VecEnv, acquisition_cost: float, low_level: LowLevel = None, max_acquisitions: int | None = None
+    ) -> None:
         if not isinstance(venv.action_space, spaces.Discrete):
             raise TypeError(
                 f"AcquisitionVecEnv needs a Discrete action space, got {venv.action_space}: "
@@ -166,18 +169,21 @@ class AcquisitionVecEnv(VecEnvWrapper):
         self.low_level = as_low_level(low_level)
         self.n_actions = int(venv.action_space.n)
         self._action_start = int(venv.action_space.start)
-        self.split = ObservationSplit(venv.observation_space, self.low_level, self.n_actions)
+        self.split = ObservationSplit(venv.observation_space, self.low_level, self.n_actions, max_acquisitions)
+        self.max_acquisitions = self.split.max_acquisitions
         super().__init__(venv, self.split.observation_space, spaces.MultiDiscrete([2, self.n_actions]))
         self._eye = np.eye(self.n_actions, dtype=np.float32)
         self._prev_action = np.zeros((self.num_envs, self.n_actions), dtype=np.float32)
         self._sigma = np.zeros(self.num_envs, dtype=np.int64)
         self._a = np.zeros(self.num_envs, dtype=np.int64)
+        self._used = np.zeros(self.num_envs, dtype=np.int64)
 
     def reset(self) -> VecEnvObs:
         obs = self.venv.reset()
         self.reset_infos = self.venv.reset_infos
         self._prev_action[:] = 0.0
-        return self.split(obs, self._prev_action)
+        self._used[:] = 0
+        return self.split(obs, self._prev_action, self._used)
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
@@ -189,7 +195,9 @@ class AcquisitionVecEnv(VecEnvWrapper):
         if ((sigma != 0) & (sigma != 1)).any() or (a < 0).any() or (a >= self.n_actions).any():
             # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
             raise ValueError(f"the actions must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {actions.tolist()}")
+        self.split.check_acquisitions(sigma, self._used)
         self._sigma, self._a = sigma.astype(np.int64), a.astype(np.int64)
+        self._used = self._used + self._sigma
         self.venv.step_async(self._a + self._action_start)
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -200,13 +208,14 @@ class AcquisitionVecEnv(VecEnvWrapper):
             # The last observation of an episode followed this step's action, as the wrapper's would.
             terminal = infos[i].get("terminal_observation")
             if terminal is not None:
-                infos[i]["terminal_observation"] = self.split(terminal, taken[i])
+                infos[i]["terminal_observation"] = self.split(terminal, taken[i], self._used[i])
         for info, reward, sigma in zip(infos, rewards.tolist(), self._sigma.tolist(), strict=True):
             info["task_reward"] = reward
             info["acquired"] = sigma
         self._prev_action = np.where(dones[:, None], 0.0, taken).astype(np.float32)
+        self._used = np.where(dones, 0, self._used)
         budgeted = (rewards.astype(np.float64) - self.acquisition_cost * self._sigma).astype(np.float32)
-        return self.split(obs, self._prev_action), budgeted, dones, infos
+        return self.split(obs, self._prev_action, self._used), budgeted, dones, infos
 
 
 class EnvMaker:

@@ -69,10 +69,15 @@ class ObservationSplit:
     :param space: the environment's observation space, a ``Box`` (or another flat space) or a flat ``Dict``.
     :param low_level: what goes to ``x`` (see :class:`AcquisitionWrapper`).
     :param n_actions: the number of actions, whose one-hot ends ``x``.
+    :param max_acquisitions: a hard budget of acquisitions per episode (``None``: none). With one,
+        ``x`` carries the fraction of the budget left before the action's one-hot, and the key
+        ``"can_acquire"`` (1 while the budget lasts, 0 once it is spent) tells the policy which
+        choices it has.
     """
 
-    def __init__(self, space: spaces.Space, low_level: LowLevel, n_actions: int) -> None:
+    def __init__(self, space: spaces.Space, low_level: LowLevel, n_actions: int, max_acquisitions: int | None = None) -> None:
         low_level = as_low_level(low_level)
+        self.max_acquisitions = check_budget(max_acquisitions)
         self.keyed = isinstance(space, spaces.Dict)
         if self.keyed:
             assert isinstance(space, spaces.Dict)
@@ -127,16 +132,18 @@ class ObservationSplit:
             x_low, x_high, y_low, y_high = low[x_idx], high[x_idx], low[y_idx], high[y_idx]
         else:
             raise TypeError(f"unsupported observation space {space}: use a Box or a flat Dict")
-        self.observation_space = spaces.Dict(
-            {
-                "x": spaces.Box(
-                    np.concatenate([x_low, np.zeros(n_actions, np.float32)]),
-                    np.concatenate([x_high, np.ones(n_actions, np.float32)]),
-                    dtype=np.float32,
-                ),
-                "y": spaces.Box(y_low, y_high, dtype=np.float32),
-            }
-        )
+        extra = n_actions + (self.max_acquisitions is not None)
+        parts = {
+            "x": spaces.Box(
+                np.concatenate([x_low, np.zeros(extra, np.float32)]),
+                np.concatenate([x_high, np.ones(extra, np.float32)]),
+                dtype=np.float32,
+            ),
+            "y": spaces.Box(y_low, y_high, dtype=np.float32),
+        }
+        if self.max_acquisitions is not None:
+            parts["can_acquire"] = spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
+        self.observation_space = spaces.Dict(parts)
 
     @staticmethod
     def _key_flattener(key: str, space: spaces.Space) -> Callable[[Any], Any] | None:
@@ -145,24 +152,63 @@ class ObservationSplit:
         except TypeError as error:
             raise TypeError(f"the observation's key {key!r}: {error}") from None
 
-    def __call__(self, obs: Any, prev_action: np.ndarray) -> dict[str, np.ndarray]:
+    def __call__(self, obs: Any, prev_action: np.ndarray, used: Any = 0) -> dict[str, np.ndarray]:
         """
         ``{"x": [x part, prev_action], "y": y part}`` of one observation, or of a batch (then
-        ``prev_action`` is ``(n, n_actions)``).
+        ``prev_action`` is ``(n, n_actions)``); with a budget, ``x`` holds the fraction of it left
+        before ``prev_action``, and ``"can_acquire"`` is there.
 
         :param obs: the environment's observation(s).
         :param prev_action: the one-hot of the previous action(s), zeros at an episode's start.
+        :param used: the acquisitions made so far in the episode(s) (with a budget).
         """
+        tail = [prev_action]
+        if self.max_acquisitions is not None:
+            left = np.asarray(self.max_acquisitions - np.asarray(used), dtype=np.float32)[..., None]
+            tail = [left / max(self.max_acquisitions, 1), prev_action]
         if self.keyed:
             x_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.x_parts]
             y_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.y_parts]
-            x = np.concatenate([*x_parts, prev_action], axis=-1, dtype=np.float32)
+            x = np.concatenate([*x_parts, *tail], axis=-1, dtype=np.float32)
             y = np.concatenate(y_parts, axis=-1, dtype=np.float32)
         else:
             flat = np.asarray(obs) if self.flatten is None else self.flatten(obs)
-            x = np.concatenate([flat[..., self.x_index], prev_action], axis=-1, dtype=np.float32)
+            x = np.concatenate([flat[..., self.x_index], *tail], axis=-1, dtype=np.float32)
             y = flat[..., self.y_index].astype(np.float32)
-        return {"x": x, "y": y}
+        if self.max_acquisitions is None:
+            return {"x": x, "y": y}
+        return {"x": x, "y": y, "can_acquire": (left > 0).astype(np.float32)}
+
+    def check_acquisitions(self, sigma: np.ndarray, used: np.ndarray) -> None:
+        """
+        Refuse an acquisition asked for once the budget is spent (a policy that reads
+        ``"can_acquire"`` never asks).
+
+        :param sigma: the acquisition choices, one or a batch.
+        :param used: the acquisitions made so far in the episode(s).
+        """
+        if self.max_acquisitions is not None and np.any(
+            (np.asarray(sigma) == 1) & (np.asarray(used) >= self.max_acquisitions)
+        ):
+            raise ValueError(
+                f"an acquisition was asked for after the episode's budget of {self.max_acquisitions} was spent: "
+                "the observation's 'can_acquire' is 0 there"
+            )
+
+
+def check_budget(max_acquisitions: Any) -> int | None:
+    """
+    ``max_acquisitions`` as an int (or ``None``), or a ``ValueError`` naming what is wrong.
+
+    :param max_acquisitions: a hard budget of acquisitions per episode, an integer >= 0.
+    """
+    if max_acquisitions is None:
+        return None
+    if isinstance(max_acquisitions, bool) or not isinstance(max_acquisitions, (int, np.integer)) or max_acquisitions < 0:
+        raise ValueError(
+            f"max_acquisitions is a number of acquisitions per episode, an integer >= 0; got {max_acquisitions!r}"
+        )
+    return int(max_acquisitions)
 
 
 def check_cost(acquisition_cost: Any) -> float:
@@ -200,9 +246,15 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         previous action and ``y`` the whole observation. For a ``Box`` observation, a list of
         indices into the flattened observation; for a ``Dict`` observation, a list of keys. The
         rest of the observation is ``y``.
+    :param max_acquisitions: a hard budget: at most this many acquisitions an episode (``None``:
+        no budget, the paper's setting). ``x`` then carries the fraction of the budget left and
+        the observation a ``"can_acquire"`` key (see :class:`ObservationSplit`); an acquisition
+        asked for past the budget is an error. Not in the paper.
     """
 
-    def __init__(self, env: gym.Env, acquisition_cost: float, low_level: LowLevel = None) -> None:
+    def __init__(
+        self, env: gym.Env, acquisition_cost: float, low_level: LowLevel = None, max_acquisitions: int | None = None
+    ) -> None:
         if not isinstance(env.action_space, spaces.Discrete):
             raise TypeError(
                 f"AcquisitionWrapper needs a Discrete action space, got {env.action_space}: "
@@ -210,9 +262,13 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
             )
         acquisition_cost = check_cost(acquisition_cost)
         low_level = as_low_level(low_level)
-        self.split = ObservationSplit(env.observation_space, low_level, int(env.action_space.n))
+        self.split = ObservationSplit(env.observation_space, low_level, int(env.action_space.n), max_acquisitions)
+        self.max_acquisitions = self.split.max_acquisitions
+        self._used = 0
         # Recorded so that gymnasium can rebuild the wrapped environment from its spec.
-        gym.utils.RecordConstructorArgs.__init__(self, acquisition_cost=acquisition_cost, low_level=low_level)
+        gym.utils.RecordConstructorArgs.__init__(
+            self, acquisition_cost=acquisition_cost, low_level=low_level, max_acquisitions=max_acquisitions
+        )
         gym.Wrapper.__init__(self, env)
         self.acquisition_cost = acquisition_cost
         self.low_level = low_level
@@ -224,13 +280,14 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
 
     def _observation(self, obs: Any) -> dict[str, np.ndarray]:
         """Cut a base observation into ``{"x": ..., "y": ...}``; ``x`` ends with the previous action."""
-        return self.split(obs, self._prev_action)
+        return self.split(obs, self._prev_action, self._used)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
+        self._used = 0
         return self._observation(obs), info
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
@@ -238,6 +295,8 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         if sigma not in (0, 1) or not 0 <= a < self.n_actions:
             # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
             raise ValueError(f"the action must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {action}")
+        self.split.check_acquisitions(sigma, self._used)
+        self._used += sigma
         obs, reward, terminated, truncated, info = self.env.step(a + self._action_start)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
         self._prev_action[a] = 1.0
