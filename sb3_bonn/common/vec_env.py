@@ -204,11 +204,15 @@ class AcquisitionVecEnv(VecEnvWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         self.reset_infos = self.venv.reset_infos
         taken = self._eye[self._a]
-        for i in np.flatnonzero(dones):
-            # The last observation of an episode followed this step's action, as the wrapper's would.
-            terminal = infos[i].get("terminal_observation")
-            if terminal is not None:
-                infos[i]["terminal_observation"] = self.split(terminal, taken[i], self._used[i])
+        ended = [i for i in np.flatnonzero(dones) if infos[i].get("terminal_observation") is not None]
+        if ended:
+            # The last observation of an episode followed this step's action, as the wrapper's would;
+            # the episodes that ended are split in one call.
+            last = [infos[i]["terminal_observation"] for i in ended]
+            stacked = {k: np.stack([o[k] for o in last]) for k in last[0]} if isinstance(last[0], dict) else np.stack(last)
+            split = self.split(stacked, taken[ended], self._used[ended])
+            for row, i in enumerate(ended):
+                infos[i]["terminal_observation"] = {k: v[row] for k, v in split.items()}
         for info, reward, sigma in zip(infos, rewards.tolist(), self._sigma.tolist(), strict=True):
             info["task_reward"] = reward
             info["acquired"] = sigma
