@@ -152,11 +152,14 @@ def test_shipped_hyperparams_cover_cartpole() -> None:
     # The settings benchmarks/README.md reports for the CartPole rows of Table 1.
     bonn, rpg = load_hyperparams("bonn", "CartPole-v0", acquisition_cost=2.0), load_hyperparams("rpg", "CartPole-v0")
     assert (bonn["n_timesteps"], bonn["n_envs"], bonn["n_episodes"], bonn["gamma"]) == (3e6, 8, 32, 0.98)
-    # At lambda 0.5 (the entry's), with or without noise: 8 M steps, the rate held at 0.03 for the first 4 M.
-    for eps in (0.0, 0.25):
-        lambda05 = load_hyperparams("bonn", "CartPole-v0", epsilon=eps)
-        assert (lambda05["n_timesteps"], lambda05["learning_rate"](0.6), lambda05["learning_rate"](0.25)) == (8e6, 0.03, 0.015)
-        assert lambda05["learning_rate"](1.0) == 0.03 != bonn["learning_rate"](0.6)
+    # At lambda 0.5 (the entry's) with noise: 8 M steps, the rate held at 0.03 for the first 4 M; without
+    # noise the fast path's batch of 128 batched environments and episodes, 16 M steps from a rate of 0.06.
+    lambda05 = load_hyperparams("bonn", "CartPole-v0", epsilon=0.25)
+    assert (lambda05["n_timesteps"], lambda05["learning_rate"](0.6), lambda05["learning_rate"](0.25)) == (8e6, 0.03, 0.015)
+    assert lambda05["learning_rate"](1.0) == 0.03 != bonn["learning_rate"](0.6)
+    assert lambda05["n_envs"] == 8
+    fast = load_hyperparams("bonn", "CartPole-v0", epsilon=0.0)
+    assert (fast["n_timesteps"], fast["n_envs"], fast["n_episodes"], fast["learning_rate"](0.6)) == (1.6e7, 128, 128, 0.06)
     assert bonn["policy_kwargs"] == {"n_x": 5, "n_y": 5, "n_gru": 5, "option_model": "gru"}
     lambda1 = {eps: load_hyperparams("bonn", "CartPole-v0", epsilon=eps, acquisition_cost=1.0) for eps in (0.0, 0.25)}
     # The later variant overrides the earlier at epsilon 0 only: lambda reaches 1 at 2.25 M in both.
