@@ -61,3 +61,13 @@ def test_the_command_line_takes_a_target_over_the_files_schedule(capsys: pytest.
     main(["train", "--algo", "bonn", "--env", "Rooms2x2-v0", "--target-obs-rate", "0.2", "--timesteps", "500",
           "--set", "n_episodes=4", "--eval-episodes", "0"])  # fmt: skip
     assert "trained bonn on Rooms2x2-v0" in capsys.readouterr().out
+
+
+def test_the_multiplier_is_saved_and_loaded_with_the_model(tmp_path) -> None:
+    model = BONN("BonnPolicy", "CartPole-v1", n_episodes=4, n_envs=4, seed=0, target_obs_rate=0.1)
+    model.learn(600)
+    assert model.lagrangian.value > 0
+    model.save(tmp_path / "m.zip")
+    loaded = BONN.load(tmp_path / "m.zip")
+    assert (loaded.lagrangian.value, loaded.lagrangian.integral, loaded.lagrangian.target) == (
+        model.lagrangian.value, model.lagrangian.integral, 0.1)  # fmt: skip
