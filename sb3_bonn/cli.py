@@ -5,19 +5,22 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import statistics
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_bonn.benchmark import TABLE1_ALGOS
+from sb3_bonn.benchmark import PAPER_TABLE1, RESULTS_DIR, TABLE1_ALGOS, group, read_results
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.evaluation import evaluate, evaluation_seed
-from sb3_bonn.zoo import ALGOS, load_model, make_env_source, parse_policy_kwargs, train
+from sb3_bonn.zoo import ALGOS, build, load_model, make_env_source, parse_policy_kwargs
 
 
 def parse_low_level(values: Sequence[str] | None) -> list[int] | list[str] | None:
@@ -105,12 +108,14 @@ def format_result(result: dict[str, float]) -> str:
     return "\n".join(f"{k:<{width}}  {v:10.3f}" for k, v in result.items())
 
 
-def _add_env_flags(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--env", required=True, help="environment id")
-    parser.add_argument(
-        "--low-level", nargs="+", metavar="KEY_OR_INDEX", help="observation keys or indices that go to x (default: blind)"
-    )
-    parser.add_argument("--epsilon", type=float, default=0.0, help="probability that an action is replaced by a random one")
+def _add_env_flags(parser: argparse.ArgumentParser, trained: bool = False) -> None:
+    same = " (must be the training's)" if trained else ""
+    parser.add_argument("--env", required=True, help="a gymnasium environment id, e.g. CartPole-v0 or Rooms3x3-v0")
+    parser.add_argument("--low-level", nargs="+", metavar="KEY_OR_INDEX",
+                        help=f"observation keys or indices that BONN sees at every step, as x{same} (default: none, the "
+                             "paper's blind setting)")  # fmt: skip
+    parser.add_argument("--epsilon", type=float, default=0.0,
+                        help=f"probability that an action is replaced by a random one{same} (default: 0)")  # fmt: skip
 
 
 def add_settings_flag(parser: argparse.ArgumentParser) -> None:
@@ -120,68 +125,151 @@ def add_settings_flag(parser: argparse.ArgumentParser) -> None:
     :param parser: the parser to add it to.
     """
     parser.add_argument("--set", nargs="+", action="extend", type=parse_setting, default=[], metavar="NAME=VALUE",
-                        help="constructor keywords over the file's (policy_kwargs=dict(...) merged into the file's; "
-                             "repeated --set adds to the earlier)")  # fmt: skip
+                        help="constructor keywords over the file's, e.g. gamma=0.9 learning_rate=lin_0.01 "
+                             "'policy_kwargs=dict(n_gru=16)' (merged into the file's policy_kwargs; a repeated --set adds "
+                             "to the earlier; default: none)")  # fmt: skip
+
+
+DESCRIPTION = (
+    "Train, evaluate and analyse BONN, the Budgeted Option Neural Network (Leon and Denoyer, arXiv 1611.06824), "
+    "and its full-observation baseline R-PG. Hyperparameters come from benchmarks/hyperparams/<algo>.yml."
+)
+TRAIN_EXAMPLES = """examples:
+
+  sb3-bonn train --algo bonn --env CartPole-v0 --acquisition-cost 0.5 --timesteps 20000 --seed 0 --save bonn.zip
+  sb3-bonn train --algo bonn --env CartPole-v0 --acquisition-cost 0.5 --seed 0   # the file's 8 M steps
+  sb3-bonn train --algo bonn --env Rooms2x2-v0 --low-level position --seed 0 --save rooms.zip
+  sb3-bonn train --algo rpg --env CartPole-v0 --set gamma=0.9 learning_rate=lin_0.01"""
+EVAL_EXAMPLES = """examples:
+
+  sb3-bonn eval bonn.zip --env CartPole-v0
+  sb3-bonn eval rooms.zip --env Rooms2x2-v0 --low-level position --episodes 200 --json"""
+PARETO_EXAMPLES = """examples:
+
+  sb3-bonn benchmark pareto --env Rooms2x2-v0 --epsilon 0.25 --lambdas 0.5 1 2 --seeds 5 --workers 2
+  sb3-bonn benchmark pareto --timesteps 20000 --seeds 1 --out /tmp/pareto   # checks the machinery"""
+ANALYZE_EXAMPLES = """examples:
+
+  sb3-bonn analyze trajectories rooms.zip --env Rooms2x2-v0   # acquisition points on the rooms map
+  sb3-bonn analyze tsne rooms.zip --env Rooms2x2-v0           # option vectors by the goal's direction
+  sb3-bonn analyze maze maze.zip                              # instruction requests in the oracle maze"""
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Epilogs keep their lines (the examples); the flags' help wraps as usual."""
+
+
+def table1_epilog(results: str | Path = RESULTS_DIR / "table1.csv") -> str:
+    """
+    ``benchmark table1 --help``'s list of rows, each with its runs per seed and what one seed of
+    them cost, summed from the wall of each run in the results file.
+
+    :param results: the results file whose walls are summed.
+    """
+    results_rows = read_results(results)
+    lines = ["rows (--rows ENV or ENV:EPSILON): a seed of a row is R-PG, RecurrentPPO, and for each lambda BONN with",
+             "its coin and fixed-period controls; its cost is the mean wall of each kind of run in",
+             "benchmarks/results/table1.csv, summed (one core a run):", ""]  # fmt: skip
+    for env, eps in dict.fromkeys((env, eps) for env, eps, _, _ in PAPER_TABLE1):
+        lambdas = [f"{cost:g}" for e, p, algo, cost in PAPER_TABLE1 if (e, p) == (env, eps) and algo == "bonn"]
+        kinds = 2 + 3 * len(lambdas)  # R-PG, RecurrentPPO, and each lambda's BONN with its two controls
+        cells = group((r for r in results_rows if (r["env"], float(r["epsilon"])) == (env, eps)), "algo", "lambda")
+        hours = sum(statistics.fmean(float(r["wall_s"]) for r in rs) for rs in cells.values()) / 3600
+        measured = f"{hours:.1f} core-hours" + ("" if len(cells) == kinds else f" for the {len(cells)} measured")
+        lines.append(f"  {f'{env}:{eps:g}':<20}lambda {', '.join(lambdas)}: {kinds} runs a seed, {measured}")
+    return "\n".join([*lines, "", "examples:", "",
+                       "  sb3-bonn benchmark table1 --rows CartPole-v0:0 --quick   # one seed, 50,000 steps",
+                       "  sb3-bonn benchmark table1 --rows CartPole-v0 --seeds 5 --workers 2",
+                       "  sb3-bonn benchmark table1 --rows Rooms3x3-v0:0.25 --algos rpg   # R-PG only"])  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sb3-bonn", description=__doc__)
-    parser.add_argument("--threads", type=count(1), default=1, help="torch threads (1 is fastest for these networks)")
+    """The ``sb3-bonn`` parser: every flag with its help and default, examples in each command's epilog."""
+    parser = argparse.ArgumentParser(prog="sb3-bonn", description=DESCRIPTION, formatter_class=HelpFormatter,
+                                     epilog="run 'sb3-bonn COMMAND --help' for a command's flags and examples")  # fmt: skip
+    parser.add_argument(
+        "--threads", type=count(1), default=1, help="torch threads (default: 1, the fastest for these networks)"
+    )
     parser.add_argument("--traceback", action="store_true", help="on an error, the full traceback rather than one line")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    tr = sub.add_parser("train", help="train BONN or R-PG")
-    tr.add_argument("--algo", choices=sorted(ALGOS), required=True, help="recurrent_ppo: sb3-contrib's, as a peer")
-    tr.add_argument("--acquisition-cost", type=float, help="lambda, the cost of acquiring y (BONN)")
+    tr = sub.add_parser("train", help="train BONN, R-PG or RecurrentPPO", description="Train a model with the "
+                        "hyperparameter file's settings for the environment and setting, then evaluate it.",
+                        epilog=TRAIN_EXAMPLES, formatter_class=HelpFormatter)  # fmt: skip
+    tr.add_argument("--algo", choices=sorted(ALGOS), required=True,
+                    help="bonn: budgeted options; rpg: the paper's R-PG, full observation; recurrent_ppo: sb3-contrib's, "
+                         "a peer on the full observation")  # fmt: skip
+    tr.add_argument("--acquisition-cost", type=float, metavar="LAMBDA",
+                    help="lambda, the cost of acquiring y, BONN only (default: the file's, else 0.5)")  # fmt: skip
     _add_env_flags(tr)
-    tr.add_argument("--n-envs", type=count(1))
-    tr.add_argument("--timesteps", type=step_count, help="training steps (default: the hyperparameter file's n_timesteps)")
-    tr.add_argument("--seed", type=int)
-    tr.add_argument("--tensorboard-log", help="TensorBoard log folder")
-    tr.add_argument("--save", help="where to save the trained model (.zip)")
-    tr.add_argument("--hyperparams", help="a YAML file or a folder of <algo>.yml (default: benchmarks/hyperparams)")
+    tr.add_argument("--n-envs", type=count(1), help="parallel environments (default: the file's, else 1)")
+    tr.add_argument("--timesteps", type=step_count,
+                    help="a minimum: training ends with the first whole batch of episodes past it, so a little more "
+                         "runs (default: the file's n_timesteps for the setting, printed before training)")  # fmt: skip
+    tr.add_argument("--seed", type=int, help="training seed; the evaluation runs on 10000 + it (default: none)")
+    tr.add_argument("--tensorboard-log", metavar="DIR", help="TensorBoard log folder (default: none)")
+    tr.add_argument("--save", metavar="PATH", help="where to save the trained model, a .zip (default: not saved)")
+    tr.add_argument("--hyperparams", metavar="FILE_OR_DIR",
+                    help="a YAML file, or a folder of <algo>.yml (default: benchmarks/hyperparams)")  # fmt: skip
     tr.add_argument("--eval-episodes", type=count(0), default=100,
-                    help="episodes of the final evaluation (0: none), on seed 10000 + --seed, as the benchmarks")  # fmt: skip
-    tr.add_argument("--progress-bar", action="store_true")
+                    help="episodes of the final evaluation, on seed 10000 + --seed as the benchmarks "
+                         "(default: 100; 0: none)")  # fmt: skip
+    tr.add_argument("--progress-bar", action="store_true", help="show a progress bar of the training steps")
     add_settings_flag(tr)
 
-    ev = sub.add_parser("eval", help="evaluate a saved model")
+    ev = sub.add_parser("eval", help="evaluate a saved model", formatter_class=HelpFormatter, epilog=EVAL_EXAMPLES,
+                        description="Evaluate a saved model: the task reward (without the cost) and the share of steps "
+                                    "observed. Seeded, so the same model and flags print the same numbers.")  # fmt: skip
     ev.add_argument("path", help="a model saved by `sb3-bonn train --save`")
-    _add_env_flags(ev)
-    ev.add_argument("--episodes", type=count(1), default=100)
-    ev.add_argument("--deterministic", action="store_true")
-    ev.add_argument("--seed", type=int)
+    _add_env_flags(ev, trained=True)
+    ev.add_argument("--episodes", type=count(1), default=100, help="evaluation episodes (default: 100)")
+    ev.add_argument("--deterministic", action="store_true", help="take the most likely choices (default: sample them)")
+    ev.add_argument("--seed", type=int, default=0, help="evaluation seed (default: 0)")
     ev.add_argument("--json", action="store_true", help="print the result as one JSON line")
 
-    bench = sub.add_parser("benchmark", help="reproduce the paper's experiments").add_subparsers(dest="which", required=True)
-    for name, text in (("table1", "Table 1 with its peers and controls"), ("pareto", 'the Pareto front of Figure "compa"')):
-        b = bench.add_parser(name, help=text)
-        b.add_argument("--workers", type=count(1), help="parallel runs (default: the number of cores)")
-        b.add_argument("--timesteps", type=step_count, help="override every run's budget")
-        b.add_argument("--tensorboard-log", help="one TensorBoard folder for every run")
-        b.add_argument("--out", default=None, help="results folder (default: benchmarks/results)")
-    t1 = bench.choices["table1"]
-    t1.add_argument("--seeds", type=count(1), default=5)
-    t1.add_argument("--rows", nargs="+", metavar="ENV[:EPSILON]", help="rows to run (default: all)")
-    t1.add_argument("--quick", action="store_true", help="one seed on a short budget, to check the machinery")
+    bench = sub.add_parser("benchmark", help="reproduce the paper's experiments",
+                           description="Reproduce the paper's experiments as resumable sweeps of independent runs.",
+                           epilog="run 'sb3-bonn benchmark table1 --help' for the rows and their cost")  # fmt: skip
+    which = bench.add_subparsers(dest="which", required=True, metavar="EXPERIMENT")
+    pages = {"table1": ("Table 1 with its peers and controls", table1_epilog()),
+             "pareto": ('the Pareto front of Figure "compa"', PARETO_EXAMPLES)}  # fmt: skip
+    for name, (text, epilog) in pages.items():
+        b = which.add_parser(name, help=text, description=text[0].upper() + text[1:] + ". A sweep started again skips "
+                             "the runs written to its CSV.", epilog=epilog, formatter_class=HelpFormatter)  # fmt: skip
+        b.add_argument("--workers", type=count(1), help="parallel runs, one core each (default: the number of cores)")
+        b.add_argument("--timesteps", type=step_count, help="every run's budget, a minimum (default: the files')")
+        b.add_argument("--tensorboard-log", metavar="DIR", help="TensorBoard folder, one subfolder a run (default: none)")
+        b.add_argument("--out", default=None, metavar="DIR", help="results folder (default: benchmarks/results)")
+    t1 = which.choices["table1"]
+    t1.add_argument("--seeds", type=count(1), default=5, help="seeds 0 .. N-1 of every run (default: 5)")
+    t1.add_argument("--rows", nargs="+", metavar="ENV[:EPSILON]", help="rows to run, listed below (default: all)")
+    t1.add_argument("--quick", action="store_true", help="one seed on 50,000 steps, to check the machinery")
     t1.add_argument("--algos", nargs="+", choices=TABLE1_ALGOS, default=list(TABLE1_ALGOS),
-                    help="learned runs of each row (default: all; bonn brings its controls)")  # fmt: skip
-    pa = bench.choices["pareto"]
-    pa.add_argument("--env", default="Rooms2x2-v0")
-    pa.add_argument("--epsilon", type=float, default=0.25)
-    pa.add_argument("--lambdas", type=float, nargs="+", default=[0.1, 0.3, 0.5, 1.0, 2.0, 4.0])
-    pa.add_argument("--seeds", type=count(1), default=3)
-    pa.add_argument("--low-level", nargs="+", default=["position"], help="the x of the non-blind setting")
+                    help="learned runs of each row; bonn brings its controls (default: all)")  # fmt: skip
+    pa = which.choices["pareto"]
+    pa.add_argument("--env", default="Rooms2x2-v0", help="environment id (default: Rooms2x2-v0)")
+    pa.add_argument("--epsilon", type=float, default=0.25, help="action noise (default: 0.25, the paper's Section 5.3)")
+    pa.add_argument("--lambdas", type=float, nargs="+", default=[0.1, 0.3, 0.5, 1.0, 2.0, 4.0], metavar="LAMBDA",
+                    help="acquisition costs, one point of each front a lambda (default: 0.1 0.3 0.5 1 2 4)")  # fmt: skip
+    pa.add_argument("--seeds", type=count(1), default=3, help="seeds 0 .. N-1 of every point (default: 3)")
+    pa.add_argument("--low-level", nargs="+", default=["position"], metavar="KEY_OR_INDEX",
+                    help="the x of the setting set against blind (default: position)")  # fmt: skip
 
-    an = sub.add_parser("analyze", help="trajectories, t-SNE of options, the maze: figures and numbers")
-    an.add_argument("kind", choices=["trajectories", "tsne", "maze"])
+    an = sub.add_parser("analyze", help="trajectories, t-SNE of options, the maze: figures and numbers",
+                        description="Record episodes of a saved BONN model and write a PNG and a JSON of their numbers.",
+                        epilog=ANALYZE_EXAMPLES, formatter_class=HelpFormatter)  # fmt: skip
+    an.add_argument("kind", choices=["trajectories", "tsne", "maze"], help="what to draw")
     an.add_argument("path", help="a BONN model saved by `sb3-bonn train --save`")
     an.add_argument("--env", default=None, help="environment id (default: Rooms3x3-v0, or OracleMaze-v0 for maze)")
-    an.add_argument("--epsilon", type=float, default=0.0)
-    an.add_argument("--episodes", type=count(1), default=200, help="episodes recorded: the numbers are over all of them")
-    an.add_argument("--drawn", type=count(1), default=4, help="episodes drawn on the trajectories figure (the maze: 1)")
-    an.add_argument("--seed", type=int, default=0)
-    an.add_argument("--out", default="analysis", help="folder of the PNG and JSON written")
+    an.add_argument("--epsilon", type=float, default=0.0, help="action noise (default: 0)")
+    an.add_argument(
+        "--episodes", type=count(1), default=200, help="episodes recorded: the numbers are over all of them (default: 200)"
+    )
+    an.add_argument(
+        "--drawn", type=count(1), default=4, help="episodes drawn on the trajectories figure (default: 4; the maze: 1)"
+    )
+    an.add_argument("--seed", type=int, default=0, help="seed of the recorded episodes (default: 0)")
+    an.add_argument("--out", default="analysis", metavar="DIR", help="folder of the PNG and JSON written (default: analysis)")
     return parser
 
 
@@ -215,12 +303,15 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     :param argv: the arguments (``None``: the command line's).
     """
+    # The paper's CartPole is v0, which gymnasium marks out of date at every make, in raw colour
+    # codes: the user can do nothing about it, so it is silenced here, once for every command.
+    warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date", category=DeprecationWarning)
     args = build_parser().parse_args(argv)
     th.set_num_threads(args.threads)
     try:
         if args.command == "train":
             start = time.perf_counter()
-            model = train(
+            model, n_timesteps = build(
                 args.algo,
                 args.env,
                 timesteps=args.timesteps,
@@ -232,8 +323,12 @@ def main(argv: Sequence[str] | None = None) -> None:
                 tensorboard_log=args.tensorboard_log,
                 hyperparams=args.hyperparams,
                 overrides=dict(args.set),
-                progress_bar=args.progress_bar,
             )
+            budget = "--timesteps" if args.timesteps is not None else "the hyperparameter file's n_timesteps"
+            print(
+                f"training {args.algo} on {args.env} for at least {n_timesteps:,} steps ({budget}; whole batches of episodes)"
+            )
+            model.learn(n_timesteps, progress_bar=args.progress_bar)
             print(f"trained {args.algo} on {args.env}: {model.num_timesteps} steps in {time.perf_counter() - start:.1f} s")
             if args.save:
                 model.save(args.save)

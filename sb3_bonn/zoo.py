@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import importlib
 import inspect
 import warnings
 from collections.abc import Callable
@@ -43,12 +44,16 @@ def make_env_source(env_id: str, epsilon: float = 0.0) -> str | Callable[[], gym
     environment's own ``epsilon`` keyword where it has one (the rooms, the maze), otherwise
     through :class:`~sb3_bonn.ActionNoiseWrapper` (CartPole, LunarLander).
 
-    :param env_id: the environment id.
+    :param env_id: the environment id, or ``module:id`` as ``gymnasium.make`` takes it (the module
+        is imported first, so that an environment it registers can be trained from the command line).
     :param epsilon: the probability of a random action; 0 gives the id itself.
     :return: the id, or a function that makes the noisy environment.
     """
     check_epsilon(epsilon)
-    spec = gym.spec(env_id)  # an unknown id fails here, before any work
+    module, _, name = env_id.rpartition(":")
+    if module:
+        importlib.import_module(module)
+    spec = gym.spec(name)  # an unknown id fails here, before any work
     if epsilon == 0.0:
         return env_id
     creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point

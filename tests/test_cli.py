@@ -1,3 +1,5 @@
+import argparse
+import csv
 import json
 import subprocess
 import sys
@@ -7,7 +9,8 @@ import pytest
 import torch as th
 
 from sb3_bonn import BONN, RPG, evaluate
-from sb3_bonn.cli import format_result, main, parse_low_level
+from sb3_bonn.benchmark import FIELDS, table1_rows
+from sb3_bonn.cli import build_parser, format_result, main, parse_low_level, table1_epilog
 from sb3_bonn.common.wrappers import ActionNoiseWrapper
 from sb3_bonn.zoo import build, load_hyperparams, load_model, make_env_source
 
@@ -229,3 +232,82 @@ def test_schedules_by_hand() -> None:
     for bad, match in (("exp_0.1", "must be a number"), ("lin_x", "must be a number"), ("lin_0.1_from_1.5", r"\[0, 1\)")):
         with pytest.raises(ValueError, match=match):
             parse_schedule(bad)
+
+
+def parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """The parser and every parser of its commands, down the tree."""
+    found = [parser]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                found += parsers(sub)
+    return found
+
+
+def test_every_flag_of_every_command_has_help_with_its_default() -> None:
+    everything = parsers(build_parser())
+    assert {p.prog for p in everything} >= {"sb3-bonn train", "sb3-bonn eval", "sb3-bonn benchmark table1",
+                                            "sb3-bonn benchmark pareto", "sb3-bonn analyze"}  # fmt: skip
+    for p in everything:
+        for action in p._actions:
+            if isinstance(action, (argparse._HelpAction, argparse._SubParsersAction)):
+                continue
+            name = f"{p.prog} {action.option_strings or action.dest}"
+            assert action.help, f"{name} has no help"
+            if action.option_strings and action.default not in (None, False):
+                assert "(default" in action.help or "default:" in action.help, f"{name} does not say its default"
+        if p.prog.count(" ") >= 1 and p.prog != "sb3-bonn benchmark":
+            assert "examples:" in (p.epilog or ""), f"{p.prog} has no examples"
+        # The description is plain text: no reStructuredText markup in the terminal.
+        assert "``" not in (p.description or "") + (p.epilog or "")
+
+
+def test_table1_help_lists_every_row_with_its_cost(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["benchmark", "table1", "--help"])
+    out = capsys.readouterr().out
+    for env, eps in table1_rows():
+        assert f"{env}:{eps:g} " in out
+    # The cost of a seed: the mean wall of each kind of run measured, summed.
+    path = tmp_path / "table1.csv"
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, FIELDS)
+        writer.writeheader()
+        for algo, wall in (("rpg", 3600), ("recurrent_ppo", 1800), ("recurrent_ppo", 5400)):
+            writer.writerow(dict.fromkeys(FIELDS, "") | {"key": "{}", "env": "CartPole-v0", "epsilon": "0.0", "algo": algo,
+                                                        "wall_s": wall})  # fmt: skip
+    epilog = table1_epilog(path)
+    assert "CartPole-v0:0       lambda 0.5, 1: 8 runs a seed, 2.0 core-hours for the 2 measured" in epilog
+    assert "CartPole-v0:0.25    lambda 0.5, 1: 8 runs a seed, 0.0 core-hours for the 0 measured" in epilog
+
+
+def test_train_says_its_budget_and_eval_is_seeded_by_default(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "bonn.yml").write_text("CartPole-v0:\n  n_timesteps: 300\n  n_envs: 2\n")
+    path = tmp_path / "bonn.zip"
+    main(["train", "--algo", "bonn", "--env", "CartPole-v0", "--seed", "0", "--save", str(path), "--eval-episodes", "0",
+          "--hyperparams", str(tmp_path)])  # fmt: skip
+    out = capsys.readouterr().out
+    assert "for at least 300 steps (the hyperparameter file's n_timesteps; whole batches of episodes)" in out
+    script = Path(sys.executable).parent / "sb3-bonn"
+    runs = [subprocess.run([str(script), "eval", str(path), "--env", "CartPole-v0", "--episodes", "5", "--json"],
+                           check=True, capture_output=True, text=True) for _ in range(2)]  # fmt: skip
+    assert runs[0].stdout == runs[1].stdout
+    assert json.loads(runs[0].stdout) == evaluate(BONN.load(path), "CartPole-v0", n_eval_episodes=5, seed=0)
+    # gymnasium's notice that CartPole-v0 is out of date, which the paper's setting needs, is silenced.
+    assert "out of date" not in runs[0].stderr
+
+
+def test_an_environment_registered_by_a_module_trains_from_module_and_id(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    (tmp_path / "my_task_module.py").write_text(
+        "import gymnasium as gym\n"
+        "gym.register(id='MyTaskFromModule-v0', entry_point='gymnasium.envs.classic_control:CartPoleEnv',\n"
+        "             max_episode_steps=50)\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert make_env_source("my_task_module:MyTaskFromModule-v0") == "my_task_module:MyTaskFromModule-v0"
+    (tmp_path / "bonn.yml").write_text("my_task_module:MyTaskFromModule-v0:\n  n_timesteps: 100\n")
+    model, steps = build("bonn", "my_task_module:MyTaskFromModule-v0", hyperparams=tmp_path, seed=0)
+    assert model.env.get_attr("spec")[0].id == "MyTaskFromModule-v0"
+    assert steps == 100
