@@ -1,7 +1,7 @@
 """One exploratory training run with hyperparameters changed from the files, for tuning.
 
 Prints the training statistics every ``--every`` steps and a final evaluation on 100
-stochastic episodes (evaluation seed 123), the way the tuning runs of benchmarks/README.md
+stochastic episodes (evaluation seed 123), the way the tuning runs of benchmarks/TUNING.md
 were measured; ``--eval-episodes`` takes more, to tell apart settings closer than 100 episodes'
 standard error (Table 1 keeps the authors' 100).
 

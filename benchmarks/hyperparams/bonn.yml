@@ -4,7 +4,7 @@
 # the training, then decayed to 0), which only sb3-bonn reads (see README.md): rl-zoo3 would drop
 # the hold and pass `variants` on as a keyword, and its environments reach BONN unwrapped unless an
 # `env_wrapper` entry names sb3_bonn.AcquisitionWrapper.
-# What was tried is written down in benchmarks/README.md.
+# What was tried is written down in benchmarks/TUNING.md.
 CartPole-v0:
   n_timesteps: !!float 3e6
   policy: 'BonnPolicy'
@@ -18,9 +18,9 @@ CartPole-v0:
   policy_kwargs: "dict(n_x=5, n_y=5, n_gru=5, option_model='gru')"
   # At lambda 1 the acquisitions can die before they are useful unless lambda is warmed up: at
   # epsilon 0.25 on seed 0 (24.6 without, 162.2 at 19% obs with), and at epsilon 0 on 2 of the 5
-  # seeds of the Table 1 sweep (41.3 and 42.0, no acquisitions left; benchmarks/README.md).
+  # seeds of the Table 1 sweep (41.3 and 42.0, no acquisitions left; benchmarks/TUNING.md).
   # At epsilon 0 the 4.5 M steps left the row at 5.1% obs against the paper's 5%; 6 M steps, with
-  # lambda reaching 1 at the same 2.25 M, give 199.6 at 4.4% on the 5 seeds (benchmarks/README.md).
+  # lambda reaching 1 at the same 2.25 M, give 199.6 at 4.4% on the 5 seeds (benchmarks/TUNING.md).
   variants:
     - when: {acquisition_cost: 1.0}
       n_timesteps: !!float 4.5e6
@@ -32,17 +32,17 @@ CartPole-v0:
     # 8 M steps with the rate held for the first half give 200.0 at 5.8% in tuning runs on the 5
     # seeds, and 199.5 at 5.8% in the Table 1 sweep, on other episodes. At epsilon 0.25 the 3 M
     # steps gave 176.0 at 23% (paper: 181.6 at 26%); the same 8 M steps took seeds 0 and 4 from
-    # 175.3 and 168.9 to 188.2 and 179.5 at 22-23% in tuning runs (benchmarks/README.md).
+    # 175.3 and 168.9 to 188.2 and 179.5 at 22-23% in tuning runs (benchmarks/TUNING.md).
     - when: {acquisition_cost: 0.5}
       n_timesteps: !!float 8e6
       learning_rate: lin_0.03_from_0.5
     # At lambda 1 and epsilon 0.25 the same 8 M steps (lambda at 1 by the same 2.25 M) gave 168.2
     # at 18% on the 5 seeds against the 4.5 M steps' 166.3 at 18%, the deterministic policy 170.6
-    # against 172.3: no gain for 1.8 times the steps, so the 4.5 M steps stay (benchmarks/README.md).
+    # against 172.3: no gain for 1.8 times the steps, so the 4.5 M steps stay (benchmarks/TUNING.md).
     # At lambda 1 and epsilon 0.25 the actor runs open-loop between looks, and a state of 5 left the
     # row at 166.3 at 18%; a state of 10 gave 170.2 at 19% on the 5 seeds in tuning runs and 168.9
     # at 19% in the Table 1 sweep, where the fixed period with the same state reached 169.2
-    # (benchmarks/README.md). A bonus of 0.1 on the entropy of the acquisition decision alone
+    # (benchmarks/TUNING.md). A bonus of 0.1 on the entropy of the acquisition decision alone
     # (`gate_ent_coef`) gave 172.3 at 19% on the 5 seeds' tuning episodes, but 167.2 at 19% in the
     # Table 1 sweep: not taken. A learned critic as the baseline (`baseline: value`) gave 167.8 at
     # 21.5% on seeds 0-3 in tuning runs, against the moving average's 170.4 at 18.8%: not taken,
@@ -52,14 +52,14 @@ CartPole-v0:
     # At lambda 0.5 and epsilon 0.25 a state of 10 with lambda warmed up over the first quarter
     # gave 184.8-191.0 on 4 seeds in tuning runs, but 180.1 at 25% on the 5 seeds of the Table 1
     # sweep, against the state of 5's 180.5 at 23%: no gain, so the state of 5 stays
-    # (benchmarks/README.md).
+    # (benchmarks/TUNING.md).
 
 # Lambda held at 0 for the first 5 M steps (the task is learned with y free), raised over the
 # next 7 M, then 18 M steps at lambda 1, over which the learning rate decays to 0. The 5 seeds:
 # 20 M steps (10 M at lambda 1), constant rate: -6.2 at 45% obs (paper: -7.4 at 36%); 30 M
 # steps, constant rate: -5.2 at 40% (seed 3 at 28%, the others 40-46%, their training rate
 # swinging by 0.05 from one million steps to the next); with the decay, -4.75 at 39% (seeds 1-2
-# under 36%, seeds 3-4 at 44-45%; benchmarks/README.md). The earlier warm-up alone (-7.72 at 34% after 10 M steps on seed
+# under 36%, seeds 3-4 at 44-45%; benchmarks/TUNING.md). The earlier warm-up alone (-7.72 at 34% after 10 M steps on seed
 # 0) let the acquisitions die on seed 1 and, with 32 environments, on seed 0. 32 environments:
 # 30 M steps in about 1,550 s; a step then buys fewer updates once the episodes' lengths
 # spread, and this schedule was checked with 32.
@@ -77,7 +77,7 @@ Rooms3x3-v0:
   policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
   # With x = position the actor can wander without y, and the acquisitions die before the goal
   # is found unless lambda rises over most of a longer run: -5.25 at 19% obs, 1.01 acquisitions
-  # per room entered (seed 0, 8 environments, benchmarks/README.md).
+  # per room entered (seed 0, 8 environments, benchmarks/TUNING.md).
   variants:
     - when: {low_level: [position]}
       n_timesteps: !!float 2.5e7
@@ -88,7 +88,7 @@ Rooms3x3-v0:
     # With the action noise every schedule above lost its acquisitions as lambda rose, before the
     # task was learned. What made R-PG learn there (standardised advantages, a 0.01 entropy bonus,
     # 8 environments) and lambda held at 0 for the first 12 M of 36 M steps kept them: -17.72 at
-    # 41% obs on seed 0 (the paper -16.3 at 61%; one tuning run, benchmarks/README.md).
+    # 41% obs on seed 0 (the paper -16.3 at 61%; one tuning run, benchmarks/TUNING.md).
     - when: {epsilon: 0.25, low_level: null}
       n_timesteps: !!float 3.6e7
       n_envs: 8
@@ -98,7 +98,7 @@ Rooms3x3-v0:
       cost_warmup: 0.2
       learning_rate: lin_0.003_from_0.55
 
-# The settings of Rooms3x3-v0 on a 4 M step budget (benchmarks/README.md: the D-BONN runs).
+# The settings of Rooms3x3-v0 on a 4 M step budget (benchmarks/TUNING.md: the D-BONN runs).
 Rooms2x2-v0:
   n_timesteps: !!float 4e6
   policy: 'BonnPolicy'
@@ -112,7 +112,7 @@ Rooms2x2-v0:
   policy_kwargs: "dict(n_x=10, n_y=32, n_gru=32, option_model='gru')"
   # With epsilon 0.25 (the Pareto front), x = position, seed 0: standardised advantages and a
   # longer run give 0.44 at 32% obs at lambda 1 (6 M steps) and 1.44 at 15% at lambda 2 (8 M),
-  # where the file's settings gave -59.2 at 22% at lambda 1 (benchmarks/README.md).
+  # where the file's settings gave -59.2 at 22% at lambda 1 (benchmarks/TUNING.md).
   variants:
     - when: {epsilon: 0.25}
       n_timesteps: !!float 8e6
@@ -122,7 +122,7 @@ Rooms2x2-v0:
 # The oracle maze (Section 5.5): x = the surroundings, y = the planner's instruction, which
 # enters the option model as it is (n_y=None); N_x = 10 and N_gru = 5 as in the paper. A short
 # horizon (gamma 0.7) and entropy bonuses let the actor learn to turn at bends without asking:
-# 18% requests, 89% of them at junctions, 98% success (seed 0, benchmarks/README.md); with
+# 18% requests, 89% of them at junctions, 98% success (seed 0, benchmarks/TUNING.md); with
 # gamma 0.99 it asks at every bend.
 OracleMaze-v0:
   n_timesteps: !!float 8e6
@@ -139,7 +139,7 @@ OracleMaze-v0:
   baseline: 'moving_average'
   policy_kwargs: "dict(n_x=10, n_y=None, n_gru=5, option_model='gru')"
 
-# Measured on seed 0, lambda 0.5, blind (benchmarks/README.md): 266.3 at 14.7% obs after 12 M
+# Measured on seed 0, lambda 0.5, blind (benchmarks/TUNING.md): 266.3 at 14.7% obs after 12 M
 # steps (paper: 221.2 at 16%; 8 M steps gave 251.8 at 22%). The feed-forward option model, as the
 # paper uses here.
 LunarLander-v3:

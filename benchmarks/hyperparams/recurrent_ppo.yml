@@ -30,7 +30,7 @@ LunarLander-v3:
 # No rl-zoo3 entry: its Acrobot-v1 ppo_lstm settings (a sparse, long-horizon task), with the
 # Dict observation of the rooms, each rollout one minibatch, and a budget of about the wall time
 # of a BONN run (RecurrentPPO ran 286 steps/s here with 64-step minibatches, not learning by
-# 0.5 M steps; one 4096-step minibatch per epoch doubles its speed: benchmarks/README.md).
+# 0.5 M steps; one 4096-step minibatch per epoch doubles its speed: benchmarks/TUNING.md).
 Rooms3x3-v0:
   n_timesteps: !!float 5e5
   policy: 'MultiInputLstmPolicy'
