@@ -8,7 +8,7 @@ TORCH := torch==2.13.0
 TORCH_INDEX ?=
 STAMP := $(VENV)/.installed
 
-.PHONY: install test demo lint bench-speed bench-cartpole clean
+.PHONY: install test demo lint docs report bench-speed bench-cartpole clean
 
 install: $(STAMP)
 
@@ -16,7 +16,7 @@ $(STAMP): setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet "$(TORCH)" $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX))
-	$(PY) -m pip install --quiet -e ".[tests,benchmarks]" "$(TORCH)"
+	$(PY) -m pip install --quiet -e ".[tests,benchmarks,docs]" "$(TORCH)"
 	touch $(STAMP)
 
 test: install
@@ -26,6 +26,14 @@ test: install
 lint: install
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+
+# The API docs (docs/_build/html/index.html), warnings as errors as the test suite builds them.
+docs: install
+	$(PY) -m sphinx -W --keep-going -q -b html docs docs/_build/html
+
+# The generated tables of README.md and benchmarks/README.md, from benchmarks/results/.
+report: install
+	$(PY) benchmarks/report.py
 
 demo: install
 	$(PY) benchmarks/cartpole.py --seeds 1 --workers 2 --out benchmarks/results/demo
@@ -37,4 +45,4 @@ bench-cartpole: install
 	$(PY) benchmarks/cartpole.py --seeds 5 --workers 2
 
 clean:
-	rm -rf $(VENV) *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) *.egg-info .pytest_cache .ruff_cache docs/_build
