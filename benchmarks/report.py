@@ -294,7 +294,7 @@ def missing_table(results: Sequence[Row]) -> list[str]:
                     missing[f"controls λ {lam:g}"] = 10 - controls
         if missing:
             algos = sorted({"bonn" if "λ" in k else ("recurrent_ppo" if k == "RecurrentPPO" else "rpg") for k in missing})
-            text = ", ".join(f"{k} ×{v}" for k, v in missing.items())
+            text = ", ".join(f"{v} {k}" for k, v in missing.items())
             lines.append(f"| {name(env, eps)} | {text} | {command(env, eps, ' '.join(algos))} |")
     return lines
 
@@ -419,15 +419,19 @@ def figures(results: Path = RESULTS) -> list[str]:
 
 def speed_table(results: Path = RESULTS) -> list[str]:
     """
-    Training throughput beside SB3's A2C, from results/speed.json (``make bench-speed``).
+    Training throughput beside SB3's A2C, from results/speed.json (``make bench-speed``): one
+    environment (the first version of the file) or several (``envs``), each with its rounds.
 
     :param results: the results folder.
     """
     speed = json.loads((results / "speed.json").read_text())
-    lines = ["| algorithm | steps/s, each round | median steps/s | median ratio to A2C |", "|---|---|---|---|"]
-    for algo, summary in speed["summary"].items():
-        rounds = " / ".join(f"{r[algo]:,.0f}" for r in speed["rounds"])
-        lines.append(f"| {algo} | {rounds} | {summary['steps_per_s_median']:,.0f} | {summary['ratio_to_a2c_median']:.2f} |")
+    envs = speed["envs"] if "envs" in speed else {speed["env"]: speed}
+    lines = ["| env | algorithm | steps/s, each round | median steps/s | median ratio to A2C |", "|---|---|---|---|---|"]
+    for env, entry in envs.items():
+        for algo, summary in entry["summary"].items():
+            rounds = " / ".join(f"{r[algo]:,.0f}" for r in entry["rounds"])
+            lines.append(f"| {env} | {algo} | {rounds} | {summary['steps_per_s_median']:,.0f} | "
+                         f"{summary['ratio_to_a2c_median']:.2f} |")  # fmt: skip
     return lines
 
 

@@ -19,6 +19,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_bonn.benchmark import PAPER_TABLE1, RESULTS_DIR, TABLE1_ALGOS, group, read_results
 from sb3_bonn.bonn import BONN
+from sb3_bonn.common.callbacks import ProgressLine
 from sb3_bonn.common.evaluation import evaluate, evaluation_seed
 from sb3_bonn.zoo import ALGOS, build, load_model, make_env_source, parse_policy_kwargs
 
@@ -328,7 +329,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             print(
                 f"training {args.algo} on {args.env} for at least {n_timesteps:,} steps ({budget}; whole batches of episodes)"
             )
-            model.learn(n_timesteps, progress_bar=args.progress_bar)
+            progress = None if args.progress_bar else ProgressLine(f"{args.algo} {args.env}")
+            model.learn(n_timesteps, callback=progress, progress_bar=args.progress_bar)
             print(f"trained {args.algo} on {args.env}: {model.num_timesteps} steps in {time.perf_counter() - start:.1f} s")
             if args.save:
                 model.save(args.save)

@@ -306,7 +306,7 @@ def test_an_environment_registered_by_a_module_trains_from_module_and_id(
         "             max_episode_steps=50)\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))
-    assert make_env_source("my_task_module:MyTaskFromModule-v0") == "my_task_module:MyTaskFromModule-v0"
+    assert make_env_source("my_task_module:MyTaskFromModule-v0")().spec.id == "MyTaskFromModule-v0"
     (tmp_path / "bonn.yml").write_text("my_task_module:MyTaskFromModule-v0:\n  n_timesteps: 100\n")
     model, steps = build("bonn", "my_task_module:MyTaskFromModule-v0", hyperparams=tmp_path, seed=0)
     assert model.env.get_attr("spec")[0].id == "MyTaskFromModule-v0"

@@ -1,6 +1,7 @@
 """The README's quick example, the generated tables of the pages, the results page and the API docs."""
 
 import importlib.util
+import json
 import re
 import subprocess
 import sys
@@ -74,6 +75,19 @@ def test_verdicts_and_their_criteria_by_hand() -> None:
     assert report.criterion("LunarLander-v3", 0.0, "rpg", None)[1] == pytest.approx(222.754)
     assert report.spread([1.0, 3.0]) == "2.00 ± 1"
     assert report.spread([0.1, 0.3], percent=True) == "20.0 ± 10.0%"
+
+
+def test_speed_table_reads_one_environment_or_several(tmp_path: Path) -> None:
+    report = load_report()
+    summary = {"A2C MlpPolicy": {"steps_per_s_median": 100.0, "ratio_to_a2c_median": 1.0},
+               "BONN": {"steps_per_s_median": 250.0, "ratio_to_a2c_median": 2.5}}  # fmt: skip
+    rounds = [{"A2C MlpPolicy": 90.0, "BONN": 250.0}, {"A2C MlpPolicy": 100.0, "BONN": 240.0}]
+    (tmp_path / "speed.json").write_text(json.dumps({"env": "CartPole-v0", "rounds": rounds, "summary": summary}))
+    one = report.speed_table(tmp_path)
+    assert one[-1] == "| CartPole-v0 | BONN | 250 / 240 | 250 | 2.50 |"
+    entry = {"rounds": rounds, "summary": summary}
+    (tmp_path / "speed.json").write_text(json.dumps({"envs": {"CartPole-v0": entry, "Rooms3x3-v0": entry}}))
+    assert report.speed_table(tmp_path)[2:] == one[2:] + [line.replace("CartPole-v0", "Rooms3x3-v0") for line in one[2:]]
 
 
 def test_docs_build_without_warnings(tmp_path: Path) -> None:
