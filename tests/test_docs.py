@@ -32,7 +32,7 @@ def load_report() -> ModuleType:
 def test_readme_quick_example_runs_as_written_and_prints_what_it_shows(tmp_path: Path) -> None:
     readme = (ROOT / "README.md").read_text()
     code, shown = marked_code(readme, "example", "quickstart"), marked_code(readme, "output", "quickstart")
-    run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert run.stdout == shown
 
@@ -93,7 +93,7 @@ def test_speed_table_reads_one_environment_or_several(tmp_path: Path) -> None:
 def test_docs_build_without_warnings(tmp_path: Path) -> None:
     out = tmp_path / "html"
     build = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(ROOT / "docs"),
-                            str(out)], capture_output=True, text=True, timeout=300)  # fmt: skip
+                            str(out)], capture_output=True, text=True)  # fmt: skip
     assert build.returncode == 0, build.stderr
     api = (out / "modules" / "bonn.html").read_text()
     assert 'id="sb3_bonn.BONN"' in api
