@@ -215,15 +215,15 @@ def _benchmark(args: argparse.Namespace) -> None:
 
 def target_overrides(target_obs_rate: float | None, overrides: dict[str, Any]) -> dict[str, Any]:
     """
-    ``--set``'s keywords with ``--target-obs-rate``: the multiplier replaces the file's lambda
-    schedule (its delay and warm-up), which it would otherwise fight.
+    ``--set``'s keywords with ``--target-obs-rate``: the multiplier replaces the file's warm-up of
+    lambda, which it would otherwise fight (a delay at lambda 0 stays).
 
     :param target_obs_rate: the rate, or ``None``.
     :param overrides: the ``--set`` keywords.
     """
     if target_obs_rate is None:
         return overrides
-    return {"cost_delay": 0.0, "cost_warmup": 0.0, **overrides, "target_obs_rate": target_obs_rate}
+    return {"cost_warmup": 0.0, **overrides, "target_obs_rate": target_obs_rate}
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -49,6 +49,7 @@ def test_bonn_raises_lambda_while_it_acquires_over_its_target() -> None:
         ({"target_obs_rate": 0.0}, r"in \(0, 1\]"),
         ({"target_obs_rate": 1.5}, r"in \(0, 1\]"),
         ({"target_obs_rate": 0.1, "cost_warmup": 0.5}, "no cost_warmup"),
+        ({"target_obs_rate": 0.1, "cost_delay": 0.5, "cost_warmup": 0.5}, "no cost_warmup"),
         ({"target_obs_rate": 0.1, "lagrangian_kwargs": {"ki": -1.0}}, "ki must be"),
     ],
 )
@@ -71,3 +72,18 @@ def test_the_multiplier_is_saved_and_loaded_with_the_model(tmp_path) -> None:
     loaded = BONN.load(tmp_path / "m.zip")
     assert (loaded.lagrangian.value, loaded.lagrangian.integral, loaded.lagrangian.target) == (
         model.lagrangian.value, model.lagrangian.integral, 0.1)  # fmt: skip
+
+
+def test_the_multiplier_waits_out_the_delay() -> None:
+    model = BONN("BonnPolicy", "CartPole-v1", n_episodes=4, n_envs=4, seed=0, target_obs_rate=0.05, cost_delay=0.5)
+    costs = []
+    train = model.train
+
+    def record() -> None:
+        train()
+        costs.append((1 - model._current_progress_remaining, model.logger.name_to_value["train/acquisition_cost"]))
+
+    model.train = record
+    model.learn(2000)
+    assert all(cost == 0.0 for progress, cost in costs if progress < 0.5)
+    assert costs[-1][1] > 0.0

@@ -61,8 +61,9 @@ class BONN(EpisodicPolicyGradient):
         moved after every batch by :class:`~sb3_bonn.common.lagrangian.PIDLagrangian` from 0, so
         that no sweep of lambda is needed to reach a rate (``train/acquisition_cost`` logs it).
         The environment's own ``acquisition_cost`` (the reward it reports) is then unused by the
-        update. Not in the paper, whose lambda is fixed; it takes no ``cost_warmup`` or
-        ``cost_delay``, which would fight the controller.
+        update. Not in the paper, whose lambda is fixed. It takes ``cost_delay`` (lambda 0 and the
+        multiplier idle for that fraction, while the task is learned) but no ``cost_warmup``,
+        which would fight the controller.
     :param lagrangian_kwargs: the multiplier's gains (``ki``, ``kp``, ``kd``, ``initial``).
     :param max_acquisitions: a hard budget of acquisitions per episode, given to the acquisition
         step that BONN puts around an environment (see :class:`~sb3_bonn.AcquisitionWrapper`);
@@ -101,10 +102,10 @@ class BONN(EpisodicPolicyGradient):
             raise ValueError(f"cost_delay + cost_warmup must be <= 1 (the whole training); got {cost_delay} + {cost_warmup}")
         if gate_ent_coef < 0:
             raise ValueError(f"gate_ent_coef must be >= 0, got {gate_ent_coef}")
-        if target_obs_rate is not None and (cost_warmup or cost_delay):
+        if target_obs_rate is not None and cost_warmup:
             raise ValueError(
                 "target_obs_rate moves lambda by itself from 0 (acquisitions free while the rate is under the "
-                "target): it takes no cost_warmup or cost_delay schedule"
+                "target): it takes no cost_warmup schedule (cost_delay, a time at lambda 0 first, it takes)"
             )
         # Built now, so that a bad target or gain is refused before any work.
         self.lagrangian = None if target_obs_rate is None else PIDLagrangian(target_obs_rate, **(lagrangian_kwargs or {}))
@@ -219,8 +220,12 @@ class BONN(EpisodicPolicyGradient):
         sigma = self.policy.acquisitions(batch.actions.cpu().numpy())
         if self.lagrangian is not None:
             # The price of this batch is the one it was sampled under; the rate it shows moves the next.
-            cost_now = self.lagrangian.value
-            self.lagrangian.update(obs_fraction(sigma.sum(axis=0, where=batch.mask.cpu().numpy()), batch.lengths))
+            # During cost_delay acquisitions are free and the multiplier waits, so that the task is
+            # learned before its price is set.
+            delayed = 1.0 - self._current_progress_remaining < self.cost_delay
+            cost_now = 0.0 if delayed else self.lagrangian.value
+            if not delayed:
+                self.lagrangian.update(obs_fraction(sigma.sum(axis=0, where=batch.mask.cpu().numpy()), batch.lengths))
             self.logger.record("train/acquisition_cost", cost_now)
             return batch.rewards + (self.acquisition_cost - cost_now) * sigma * batch.mask.cpu().numpy()
         # lambda never falls back: a model that goes on learning (loaded, or with a second learn

@@ -23,7 +23,7 @@ class PIDLagrangian:
     :param initial: the multiplier's starting value (its integral's).
     """
 
-    def __init__(self, target: float, ki: float = 0.05, kp: float = 0.5, kd: float = 0.0, initial: float = 0.0) -> None:
+    def __init__(self, target: float, ki: float = 0.01, kp: float = 1.0, kd: float = 0.0, initial: float = 0.0) -> None:
         if not (isinstance(target, (int, float)) and 0.0 < target <= 1.0):
             raise ValueError(f"target_obs_rate is a fraction of the steps, in (0, 1]; got {target!r}")
         for name, gain in (("ki", ki), ("kp", kp), ("kd", kd), ("initial", initial)):
