@@ -202,6 +202,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "a peer on the full observation")  # fmt: skip
     tr.add_argument("--acquisition-cost", type=float, metavar="LAMBDA",
                     help="lambda, the cost of acquiring y, BONN only (default: the file's, else 0.5)")  # fmt: skip
+    tr.add_argument("--target-obs-rate", type=float, metavar="RATE",
+                    help="BONN: keep acquisitions / steps at this rate, lambda moved by a Lagrange multiplier from 0; "
+                         "replaces the file's warm-up of lambda; not in the paper (default: none)")  # fmt: skip
     _add_env_flags(tr)
     tr.add_argument("--n-envs", type=count(1), help="parallel environments (default: the file's, else 1)")
     tr.add_argument("--timesteps", type=step_count,
@@ -298,6 +301,19 @@ def _benchmark(args: argparse.Namespace) -> None:
                    low_level=args.low_level, **common)  # fmt: skip
 
 
+def target_overrides(target_obs_rate: float | None, overrides: dict[str, Any]) -> dict[str, Any]:
+    """
+    ``--set``'s keywords with ``--target-obs-rate``: the multiplier replaces the file's warm-up of
+    lambda, which it would otherwise fight (a delay at lambda 0 stays).
+
+    :param target_obs_rate: the rate, or ``None``.
+    :param overrides: the ``--set`` keywords.
+    """
+    if target_obs_rate is None:
+        return overrides
+    return {"cost_warmup": 0.0, **overrides, "target_obs_rate": target_obs_rate}
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """
     Entry point of ``sb3-bonn``.
@@ -323,7 +339,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 n_envs=args.n_envs,
                 tensorboard_log=args.tensorboard_log,
                 hyperparams=args.hyperparams,
-                overrides=dict(args.set),
+                overrides=target_overrides(args.target_obs_rate, dict(args.set)),
             )
             budget = "--timesteps" if args.timesteps is not None else "the hyperparameter file's n_timesteps"
             print(
