@@ -25,7 +25,7 @@ def test_the_pid_lagrangian_by_hand() -> None:
 
 def test_bonn_raises_lambda_while_it_acquires_over_its_target() -> None:
     model = BONN("BonnPolicy", "CartPole-v1", n_episodes=8, n_envs=8, seed=0, target_obs_rate=0.05,
-                 lagrangian_kwargs={"ki": 0.5, "kp": 0.0})  # fmt: skip
+                 lagrangian_kwargs={"ki": 0.5, "kp": 0.0, "initial": 0.0})  # fmt: skip
     costs, rates = [], []
     train = model.train
 
@@ -65,7 +65,8 @@ def test_the_command_line_takes_a_target_over_the_files_schedule(capsys: pytest.
 
 
 def test_the_multiplier_is_saved_and_loaded_with_the_model(tmp_path) -> None:
-    model = BONN("BonnPolicy", "CartPole-v1", n_episodes=4, n_envs=4, seed=0, target_obs_rate=0.1)
+    model = BONN("BonnPolicy", "CartPole-v1", n_episodes=4, n_envs=4, seed=0, target_obs_rate=0.1, acquisition_cost=0.2)
+    assert model.lagrangian.value == 0.2  # the price starts from the environment's lambda
     model.learn(600)
     assert model.lagrangian.value > 0
     model.save(tmp_path / "m.zip")
@@ -75,7 +76,8 @@ def test_the_multiplier_is_saved_and_loaded_with_the_model(tmp_path) -> None:
 
 
 def test_the_multiplier_waits_out_the_delay() -> None:
-    model = BONN("BonnPolicy", "CartPole-v1", n_episodes=4, n_envs=4, seed=0, target_obs_rate=0.05, cost_delay=0.5)
+    model = BONN("BonnPolicy", "CartPole-v1", n_episodes=4, n_envs=4, seed=0, target_obs_rate=0.05, cost_delay=0.5,
+                 lagrangian_kwargs={"ki": 0.05})  # fmt: skip
     costs = []
     train = model.train
 

@@ -58,13 +58,14 @@ class BONN(EpisodicPolicyGradient):
         those steps without ``y``.
     :param target_obs_rate: the acquisition rate to keep to instead of a price: lambda in the
         training reward becomes the Lagrange multiplier of "acquisitions / steps <= target",
-        moved after every batch by :class:`~sb3_bonn.common.lagrangian.PIDLagrangian` from 0, so
-        that no sweep of lambda is needed to reach a rate (``train/acquisition_cost`` logs it).
-        The environment's own ``acquisition_cost`` (the reward it reports) is then unused by the
-        update. Not in the paper, whose lambda is fixed. It takes ``cost_delay`` (lambda 0 and the
-        multiplier idle for that fraction, while the task is learned) but no ``cost_warmup``,
-        which would fight the controller.
-    :param lagrangian_kwargs: the multiplier's gains (``ki``, ``kp``, ``kd``, ``initial``).
+        moved after every batch by :class:`~sb3_bonn.common.lagrangian.PIDLagrangian` from
+        ``acquisition_cost``, so that no sweep of lambda is needed to reach a rate
+        (``train/acquisition_cost`` logs it). A constraint, not a set point: where the task needs
+        fewer acquisitions than the target, the multiplier falls to 0 and the rate stays under it.
+        Not in the paper, whose lambda is fixed. It takes ``cost_delay`` (lambda 0 and the
+        multiplier idle for that fraction) but no ``cost_warmup``, which would fight the controller.
+    :param lagrangian_kwargs: the multiplier's gains (``ki``, ``kp``, ``kd``) and its ``initial``
+        value (default: ``acquisition_cost``).
     :param max_acquisitions: a hard budget of acquisitions per episode, given to the acquisition
         step that BONN puts around an environment (see :class:`~sb3_bonn.AcquisitionWrapper`);
         an environment already wrapped keeps its own. Not in the paper.
@@ -107,8 +108,6 @@ class BONN(EpisodicPolicyGradient):
                 "target_obs_rate moves lambda by itself from 0 (acquisitions free while the rate is under the "
                 "target): it takes no cost_warmup schedule (cost_delay, a time at lambda 0 first, it takes)"
             )
-        # Built now, so that a bad target or gain is refused before any work.
-        self.lagrangian = None if target_obs_rate is None else PIDLagrangian(target_obs_rate, **(lagrangian_kwargs or {}))
         self.target_obs_rate = target_obs_rate
         self.lagrangian_kwargs = lagrangian_kwargs
         self.max_acquisitions = check_budget(max_acquisitions)
@@ -122,6 +121,13 @@ class BONN(EpisodicPolicyGradient):
             self._adopt_wrapper_settings(env)
         if self.acquisition_cost is None:
             self.acquisition_cost = DEFAULT_ACQUISITION_COST
+        # Built before any work, so that a bad target or gain is refused first; the price starts
+        # from the environment's lambda.
+        self.lagrangian = (
+            None
+            if target_obs_rate is None
+            else PIDLagrangian(target_obs_rate, **{"initial": self.acquisition_cost, **(lagrangian_kwargs or {})})
+        )
         super().__init__(policy, env, **kwargs)
 
     @staticmethod

@@ -14,7 +14,11 @@ class PIDLagrangian:
     ``I <- max(0, I + K_I delta)`` and ``lambda = max(0, K_P delta + I + K_D max(0, J_c - J_c_prev))``.
     With ``K_P = K_D = 0`` it is plain dual ascent (RCPO, Tessler et al. 2019) at the rate ``K_I``.
     The integral term carries ``lambda`` to the price at which the policy acquires at the target;
-    the proportional term answers an overshoot at once, without waiting for the integral.
+    the proportional term answers an overshoot at once, without waiting for the integral. The
+    defaults are slow dual ascent from the initial price: on CartPole a multiplier that moved
+    faster (``ki`` 0.05, or ``kp`` 0.5) drove the price up while the actor still needed ``y`` and
+    the task was lost, and one that started at 0 taught the actor to rely on ``y`` at every step
+    (benchmarks/TUNING.md).
 
     :param target: ``d``, the rate allowed, in (0, 1].
     :param ki: the integral gain (the dual ascent's step size).
@@ -23,7 +27,7 @@ class PIDLagrangian:
     :param initial: the multiplier's starting value (its integral's).
     """
 
-    def __init__(self, target: float, ki: float = 0.01, kp: float = 1.0, kd: float = 0.0, initial: float = 0.0) -> None:
+    def __init__(self, target: float, ki: float = 0.005, kp: float = 0.0, kd: float = 0.0, initial: float = 0.0) -> None:
         if not (isinstance(target, (int, float)) and 0.0 < target <= 1.0):
             raise ValueError(f"target_obs_rate is a fraction of the steps, in (0, 1]; got {target!r}")
         for name, gain in (("ki", ki), ("kp", kp), ("kd", kd), ("initial", initial)):
