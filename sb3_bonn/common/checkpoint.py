@@ -16,6 +16,7 @@ import io
 import pickle
 import random
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -143,13 +144,16 @@ class UpdateCheckpoint(BaseCallback):
     :param path: the checkpoint file.
     :param every: seconds of wall time between two checkpoints.
     :param elapsed: the run's training wall time before this ``learn`` (a resumed run's).
+    :param on_save: called with the file after each save (a sweep hands it to Ray Tune there).
     """
 
-    def __init__(self, path: str | Path, every: float = 600.0, elapsed: float = 0.0) -> None:
+    def __init__(
+        self, path: str | Path, every: float = 600.0, elapsed: float = 0.0, on_save: Callable[[Path], None] | None = None
+    ) -> None:
         super().__init__()
         if every <= 0:
             raise ValueError(f"every must be > 0 seconds, got {every}")
-        self.path, self.every, self.elapsed = Path(path), every, elapsed
+        self.path, self.every, self.elapsed, self.on_save = Path(path), every, elapsed, on_save
         self.start = self.last = time.perf_counter()
 
     def _on_training_start(self) -> None:
@@ -165,6 +169,8 @@ class UpdateCheckpoint(BaseCallback):
         now = time.perf_counter()
         if now - self.last >= self.every:
             save_checkpoint(self.model, self.path, self.elapsed + now - self.start)
+            if self.on_save is not None:
+                self.on_save(self.path)
             self.last = time.perf_counter()
 
     def _on_step(self) -> bool:
@@ -178,6 +184,7 @@ def learn_resumable(
     every: float = 600.0,
     callback: BaseCallback | None = None,
     tb_log_name: str = "",
+    on_save: Callable[[Path], None] | None = None,
 ) -> tuple[EpisodicPolicyGradient, float]:
     """
     Train ``model`` until ``total_timesteps`` steps in all, saving the run to ``path`` every
@@ -190,6 +197,7 @@ def learn_resumable(
     :param every: seconds of wall time between two checkpoints.
     :param callback: a further callback of ``learn``.
     :param tb_log_name: the TensorBoard run's name (a resumed run goes on in the same folder).
+    :param on_save: called with the file after each save (:class:`UpdateCheckpoint`).
     :return: the trained model and the training wall time of the run's earlier parts.
     """
     path = Path(path)
@@ -198,7 +206,7 @@ def learn_resumable(
         resumed, before = resume(model, path)
         assert isinstance(resumed, EpisodicPolicyGradient)
         model = resumed
-    checkpoint = UpdateCheckpoint(path, every, before)
+    checkpoint = UpdateCheckpoint(path, every, before, on_save)
     model.learn(
         total_timesteps - model.num_timesteps,
         callback=CallbackList([checkpoint, callback]) if callback is not None else checkpoint,
