@@ -2,8 +2,9 @@
 
 Each run trains with the hyperparameters of ``benchmarks/hyperparams/{bonn,rpg}.yml`` and is
 evaluated on 100 stochastic episodes (the authors' protocol), with the deterministic figures
-beside them. Runs are independent processes, ``--workers`` at a time, one torch thread each;
-a stopped sweep started again skips the runs already in the CSV.
+beside them. Each run is a Ray Tune trial of one CPU and one torch thread, on a local Ray of
+``--workers`` CPUs or on the cluster at ``--address``; a stopped sweep started again goes on
+from Ray's state, training only the runs not finished.
 
     python benchmarks/cartpole.py --seeds 5 --workers 2
 """
@@ -14,7 +15,9 @@ import argparse
 import time
 from pathlib import Path
 
-from sb3_bonn.benchmark import RunSpec, group, read_results, run_sweep, table1_report
+from sb3_bonn.benchmarks.runs import RunSpec, group, read_results
+from sb3_bonn.benchmarks.sweep import run_sweep
+from sb3_bonn.benchmarks.table1 import table1_report
 from sb3_bonn.cli import count, step_count
 from sb3_bonn.common.output import write_text
 
@@ -27,7 +30,8 @@ TARGETS = {("rpg", ""): (195.0, None), ("bonn", "0.5"): (195.0, 0.10)}
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=count(1), default=5)
-    parser.add_argument("--workers", type=count(1), default=2)
+    parser.add_argument("--workers", type=count(1), default=2, help="CPUs of the local Ray")
+    parser.add_argument("--address", help="a running Ray cluster's HOST:PORT (default: RAY_ADDRESS, else a local Ray)")
     parser.add_argument("--timesteps", type=step_count, help="override the hyperparameter files' n_timesteps")
     parser.add_argument("--out", default=str(RESULTS / "cartpole"), help="prefix of the .csv and .md written")
     args = parser.parse_args()
@@ -40,7 +44,7 @@ def main() -> None:
     out = Path(args.out)
     before = len(read_results(out.with_suffix(".csv")))
     start = time.perf_counter()
-    rows = run_sweep(specs, out.with_suffix(".csv"), workers=args.workers)
+    rows = run_sweep(specs, out.with_suffix(".csv"), workers=args.workers, address=args.address)
     ran = len(read_results(out.with_suffix(".csv"))) - before
     lines = [table1_report(rows, time.perf_counter() - start, ran), "Against the first target:", ""]
     for (algo, cost), rs in group(rows, "algo", "lambda").items():

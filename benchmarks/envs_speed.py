@@ -21,7 +21,7 @@ from pathlib import Path
 
 import torch as th
 
-from sb3_bonn.benchmark import machine_description
+from sb3_bonn.benchmarks.runs import machine_description
 from sb3_bonn.cli import count, step_count
 from sb3_bonn.common.output import write_text
 from sb3_bonn.zoo import train

@@ -23,7 +23,7 @@ from stable_baselines3 import A2C
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_bonn import BONN, RPG
-from sb3_bonn.benchmark import machine_description
+from sb3_bonn.benchmarks.runs import machine_description
 from sb3_bonn.cli import count, step_count
 from sb3_bonn.common.output import write_text
 

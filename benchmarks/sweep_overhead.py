@@ -1,7 +1,9 @@
 """Ray Tune's cost on a sweep: the same CartPole-v0 R-PG runs on the same workers, swept by Ray Tune
 (:func:`sb3_bonn.benchmarks.sweep.run_sweep`, a local Ray started and stopped inside the measured
-wall) and by a process pool of as many spawned workers, side by side; the rounds alternate which
-goes first, so that a change in the machine's load falls on both.
+wall) and by a standard-library process pool of as many spawned workers (the way the sweeps ran
+before Ray: each run's settings built first, then :func:`~sb3_bonn.benchmarks.runs.execute` in the
+pool, each row appended as it ends), side by side; the rounds alternate which goes first, so that a
+change in the machine's load falls on both.
 
     python benchmarks/sweep_overhead.py --runs 8 --workers 2 --timesteps 50000 --rounds 2
 """
@@ -10,18 +12,34 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import tempfile
 import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+from typing import Any
 
 import torch as th
 
-from sb3_bonn.benchmarks.runs import RunSpec, machine_description
-from sb3_bonn.benchmarks.runs import run_sweep as pool_sweep
+from sb3_bonn.benchmarks.runs import RunSpec, append_row, check_specs, execute, machine_description, with_settings
 from sb3_bonn.benchmarks.sweep import run_sweep as ray_sweep
 from sb3_bonn.cli import count, step_count
 
 RESULTS = Path(__file__).parent / "results" / "sweep_overhead.json"
+
+
+def pool_sweep(specs: list[RunSpec], results: Path, workers: int, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """The peer: the runs in a pool of ``workers`` spawned processes, each row appended as it ends."""
+    specs = [with_settings(s) for s in specs]
+    check_specs(specs)
+    rows = []
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for future in as_completed([pool.submit(execute, spec) for spec in specs]):
+            rows.append(future.result())
+            append_row(results, rows[-1])
+            log(f"{len(rows)} of {len(specs)}")
+    return rows
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ import gymnasium as gym
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_bonn.benchmark import TABLE1_ALGOS
+from sb3_bonn.benchmarks.table1 import TABLE1_ALGOS
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.evaluation import evaluate, evaluation_seed
 from sb3_bonn.zoo import ALGOS, load_model, make_env_source, parse_policy_kwargs, train
@@ -156,7 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("benchmark", help="reproduce the paper's experiments").add_subparsers(dest="which", required=True)
     for name, text in (("table1", "Table 1 with its peers and controls"), ("pareto", 'the Pareto front of Figure "compa"')):
         b = bench.add_parser(name, help=text)
-        b.add_argument("--workers", type=count(1), help="parallel runs (default: the number of cores)")
+        b.add_argument("--workers", type=count(1), help="CPUs of the local Ray, one run each (default: the number of cores)")
+        b.add_argument("--address", help="a running Ray cluster's HOST:PORT (default: RAY_ADDRESS, else a local Ray)")
         b.add_argument("--timesteps", type=step_count, help="override every run's budget")
         b.add_argument("--tensorboard-log", help="one TensorBoard folder for every run")
         b.add_argument("--out", default=None, help="results folder (default: benchmarks/results)")
@@ -196,10 +197,12 @@ def _check_low_level(model: BaseAlgorithm, low_level: list[int] | list[str] | No
 
 
 def _benchmark(args: argparse.Namespace) -> None:
-    from sb3_bonn.benchmark import RESULTS_DIR, run_pareto, run_table1
+    from sb3_bonn.benchmarks.pareto import run_pareto
+    from sb3_bonn.benchmarks.runs import RESULTS_DIR
+    from sb3_bonn.benchmarks.table1 import run_table1
 
     common = dict(workers=args.workers, timesteps=args.timesteps, out=args.out or RESULTS_DIR,
-                  tensorboard_log=args.tensorboard_log)  # fmt: skip
+                  tensorboard_log=args.tensorboard_log, address=args.address)  # fmt: skip
     if args.which == "table1":
         report = run_table1(seeds=args.seeds, rows=args.rows, quick=args.quick, algos=args.algos, **common)
         print(report.read_text())
@@ -257,7 +260,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             numbers = analyze(args.kind, args.path, env, episodes=args.episodes, epsilon=args.epsilon, out=args.out,
                               seed=args.seed, drawn=args.drawn)  # fmt: skip
             print(json.dumps(numbers, indent=2, default=float))
-    except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError, RuntimeError, gym.error.Error) as error:
+    except (ValueError, TypeError, KeyError, IndexError, OSError, RuntimeError, gym.error.Error) as error:
         if args.traceback:
             raise  # a bug, not bad input, is told apart by where it was raised
         print(f"sb3-bonn: error: {error}", file=sys.stderr)

@@ -1,84 +1,34 @@
-import concurrent.futures
 import csv
 import dataclasses
-from collections.abc import Iterable
-from concurrent.futures import Future
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
 
-from sb3_bonn.benchmark import (
+from sb3_bonn.benchmarks.pareto import pareto_front, pareto_report, run_pareto, undominated
+from sb3_bonn.benchmarks.runs import (
     FIELDS,
     RunSpec,
+    append_row,
     check_specs,
-    control_specs,
-    current_room_limit,
-    execute,
     machine_description,
-    pareto_front,
-    pareto_report,
     read_results,
     run_kind,
-    run_pareto,
-    run_sweep,
+    time_left,
+    with_settings,
+)
+from sb3_bonn.benchmarks.sweep import Progress, run_sweep
+from sb3_bonn.benchmarks.table1 import (
+    control_specs,
+    current_room_limit,
     table1_report,
     table1_rows,
     table1_specs,
     table1_verdict,
-    time_left,
-    undominated,
-    with_settings,
 )
 from sb3_bonn.cli import main
-
-
-def test_table1_quick_runs_every_kind_of_row_and_resumes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    argv = ["benchmark", "table1", "--quick", "--timesteps", "300", "--rows", "CartPole-v0:0.25", "--workers", "2",
-            "--out", str(tmp_path), "--tensorboard-log", str(tmp_path / "tb")]  # fmt: skip
-    main(argv)
-    out = capsys.readouterr().out
-    rows = read_results(tmp_path / "table1_quick.csv")
-    labels = sorted((r["algo"], r["lambda"]) for r in rows)
-    assert labels == sorted([("rpg", ""), ("recurrent_ppo", ""), ("bonn", "0.5"), ("bonn", "1.0"),
-                             ("bonn-coin", "0.5"), ("bonn-coin", "1.0"), ("bonn-periodic", "0.5"),
-                             ("bonn-periodic", "1.0")])  # fmt: skip
-    assert all(r["epsilon"] == "0.25" for r in rows)
-    assert "181.6 at 26%" in out  # the paper's value beside the measured one
-    # The controls acquire at the rate BONN was measured at.
-    bonn = {r["lambda"]: float(r["obs_fraction"]) for r in rows if r["algo"] == "bonn"}
-    controls = control_specs(r for r in rows if r["algo"] == "bonn")
-    for spec in controls:
-        assert spec.gate_rate == pytest.approx(bonn[str(spec.acquisition_cost)], abs=1e-4)
-    # One TensorBoard folder per run, named by what it is, though two workers started them.
-    specs = table1_specs([("CartPole-v0", 0.25)], seeds=1, timesteps=300) + controls
-    assert sorted(p.name for p in (tmp_path / "tb").iterdir()) == sorted(f"{s.run_name}_1" for s in specs)
-    assert "CartPole-v0_eps0.25_bonn_lambda0.5_steps300_seed0_1" in {p.name for p in (tmp_path / "tb").iterdir()}
-    # Started again, the sweep finds every run done: the learned runs, then the controls.
-    before = (tmp_path / "table1_quick.csv").read_bytes()
-    main(argv)
-    assert (tmp_path / "table1_quick.csv").read_bytes() == before
-    again = capsys.readouterr().out
-    assert again.count("4 of 4 runs already") == 2
-    assert "[1/4]" not in again
-
-
-def test_a_half_written_line_is_not_a_result(tmp_path: Path) -> None:
-    path = tmp_path / "runs.csv"
-    spec = RunSpec("CartPole-v1", "rpg", 0, timesteps=200)
-    rows = run_sweep([spec], path, workers=1, log=lambda _: None)
-    assert len(rows) == 1
-    assert rows[0]["machine"] == machine_description()  # the run's own machine, for its wall time
-    with path.open("a") as f:
-        f.write('"{""algo"": ""rpg"", ""env"": ""CartPole-v1"", ""seed"": 1')  # a stop in the middle of a line
-    assert len(read_results(path)) == 1
-    other = RunSpec("CartPole-v1", "rpg", 1, timesteps=200)
-    logs: list[str] = []
-    rows = run_sweep([spec, other], path, workers=1, log=logs.append)
-    assert "1 of 2 runs already" in logs[0]
-    assert len(rows) == 2
-    assert len(read_results(path)) == 2
-    header = path.read_text().splitlines()[0]
-    assert header.split(",") == FIELDS
 
 
 def test_table1_rows_and_specs() -> None:
@@ -155,64 +105,73 @@ def test_table1_report_means_over_seeds_and_marks_the_controls() -> None:
     assert "took 40 s of training in all (one core each), 3 on cpu A (30 s), 1 on cpu B (10 s)." in table1_report(rows)
 
 
-def fail_on_seed_1(
-    spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None, checkpoint: Path | None = None
-) -> dict:
-    """A runner whose run of seed 1 breaks in the worker, after the settings were checked."""
-    if spec.seed == 1:
-        raise RuntimeError("broken in the worker")
-    return execute(spec, tensorboard_log, hyperparams, checkpoint)
-
-
-def instant_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None, checkpoint: Path | None = None) -> dict:
-    """A runner that trains nothing: the row a run would write, at once."""
+def finished_row(spec: RunSpec, wall: float, machine: str) -> dict:
+    """The line of a finished run, its numbers made up."""
     row = dict.fromkeys(FIELDS, "0")
     row.update(key=spec.key, env=spec.env, epsilon=spec.epsilon, algo=spec.label, seed=spec.seed, low_level="",
-               reward_mean=1.0, obs_fraction=1.0, wall_s=0.1, **{"lambda": ""})  # fmt: skip
+               reward_mean=1.0, obs_fraction=1.0, wall_s=wall, machine=machine, **{"lambda": ""})  # fmt: skip
     return row
 
 
-def long_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None, checkpoint: Path | None = None) -> dict:
-    """:func:`instant_run` reporting a wall time of 10,000 s."""
-    return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0}
+def test_a_run_is_expected_to_take_what_its_kind_took_on_this_machine_first(tmp_path: Path) -> None:
+    def spec(algo: str, seed: int) -> RunSpec:
+        return with_settings(RunSpec("CartPole-v0", algo, seed, 0.5 if algo == "bonn" else None, timesteps=200))
+
+    here = machine_description()
+    # BONN runs from this machine (10,000 s) and from a faster one (100 s); R-PG only from the other.
+    rows = [finished_row(spec("bonn", 0), 10_000.0, here), finished_row(spec("bonn", 1), 100.0, "cpu B"),
+            finished_row(spec("rpg", 0), 50.0, "cpu B")]  # fmt: skip
+    progress = Progress("token", tmp_path / "runs.csv", 6, [{k: str(v) for k, v in r.items()} for r in rows], 2, print)
+    assert progress.expected(spec("bonn", 2).key) == 10_000.0  # this machine's, not the 5,050 s of both pooled
+    assert progress.expected(spec("rpg", 2).key) == 50.0  # none here: the other machine's
+    # A kind with no finished run anywhere: the mean of every finished run.
+    assert progress.expected(spec("recurrent_ppo", 0).key) == pytest.approx((10_000 + 100 + 50) / 3)
+    assert Progress("token", tmp_path / "runs.csv", 1, [], 2, print).expected(spec("rpg", 0).key) == 0.0
 
 
-@pytest.fixture
-def one_at_a_time(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The sweep sees its runs end one at a time, in the order they were submitted: instant runs may
-    otherwise end in any grouping, which changes the time left logged after each."""
-    import sb3_bonn.benchmark as benchmark
-
-    def first_submitted_only(fs: Iterable[Future], return_when: str) -> tuple[set[Future], set[Future]]:
-        first, *rest = fs
-        concurrent.futures.wait([first])
-        return {first}, set(rest)
-
-    monkeypatch.setattr(benchmark, "wait", first_submitted_only)
+def test_a_half_written_line_is_not_a_result(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    append_row(path, finished_row(RunSpec("CartPole-v1", "rpg", 0), 1.0, "cpu A"))
+    with path.open("a") as f:
+        f.write('"{""algo"": ""rpg"", ""env"": ""CartPole-v1"", ""seed"": 1')  # a stop in the middle of a line
+    assert len(read_results(path)) == 1
+    append_row(path, finished_row(RunSpec("CartPole-v1", "rpg", 2), 1.0, "cpu A"))  # on a line of its own
+    assert [r["seed"] for r in read_results(path)] == ["0", "2"]
+    assert path.read_text().splitlines()[0].split(",") == FIELDS
 
 
-@pytest.mark.usefixtures("one_at_a_time")
-def test_the_time_left_is_read_from_the_runs_own_times(tmp_path: Path) -> None:
-    specs = [RunSpec("CartPole-v1", "rpg", seed, timesteps=200) for seed in range(4)]
-    logs: list[str] = []
-    run_sweep(specs, tmp_path / "runs.csv", workers=2, log=logs.append, runner=long_run)
-    # After the first: one going, two queued on 2 workers, two more rounds; the sweep's own seconds
-    # would say ~0 s. The runs going are a few real seconds old, off their time left.
-    left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
-    assert left == pytest.approx([20_000, 10_000, 10_000, 0], abs=60)
+def test_a_results_file_of_another_version_is_refused_and_kept(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "table1_quick.csv"
+    path.write_text("key,env,algo,reward\n{},CartPole-v0,rpg,200\n")
+    before = path.read_bytes()
+    with pytest.raises(SystemExit):
+        main(["benchmark", "table1", "--quick", "--rows", "CartPole-v0:0", "--out", str(tmp_path)])
+    assert "is not a results file of this version (columns ['key', 'env', 'algo', 'reward']): move it away" in (
+        capsys.readouterr().err
+    )
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["table1_quick.csv"]  # nothing else written
 
 
-def test_runs_ending_together_are_not_counted_as_going(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import sb3_bonn.benchmark as benchmark
+def test_an_unreachable_cluster_is_a_clear_error_and_nothing_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import socket
 
-    # The sweep is made to see both runs end in one wait: after the first is logged, nothing is
-    # going and nothing queued, so nothing is left (counting the other as going said ~10,000 s).
-    monkeypatch.setattr(benchmark, "wait", lambda fs, return_when: concurrent.futures.wait(fs))
-    specs = [RunSpec("CartPole-v1", "rpg", seed, timesteps=200) for seed in range(2)]
-    logs: list[str] = []
-    run_sweep(specs, tmp_path / "runs.csv", workers=2, log=logs.append, runner=long_run)
-    left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
-    assert left == [0, 0]
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # free, so nobody answers there
+    start = time.monotonic()
+    with pytest.raises(SystemExit):
+        main(["benchmark", "table1", "--quick", "--rows", "CartPole-v0:0", "--out", str(tmp_path / "out"),
+              "--address", f"127.0.0.1:{port}"])  # fmt: skip
+    assert time.monotonic() - start < 30
+    assert f"no Ray cluster answers at 127.0.0.1:{port}" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_importing_the_package_and_its_cli_does_not_import_ray() -> None:
+    code = ("import sys, sb3_bonn, sb3_bonn.cli, sb3_bonn.benchmarks.table1, sb3_bonn.benchmarks.pareto; "
+            "print('ray' in sys.modules)")  # fmt: skip
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout == "False\n"
 
 
 def test_the_time_left_takes_off_what_the_runs_going_have_done() -> None:
@@ -228,84 +187,11 @@ def test_the_time_left_takes_off_what_the_runs_going_have_done() -> None:
     assert time_left([(100.0, 90.0), (50.0, 0.0)], [1000.0, 10.0], workers=2) == pytest.approx(1010)
 
 
-def kind_run(spec: RunSpec, tensorboard_log: str | None, hyperparams: str | None, checkpoint: Path | None = None) -> dict:
-    """:func:`instant_run` reporting 10,000 s for a BONN run and 100 s for the others."""
-    return {**instant_run(spec, tensorboard_log, hyperparams), "wall_s": 10_000.0 if spec.algo == "bonn" else 100.0}
-
-
-@pytest.mark.usefixtures("one_at_a_time")
-def test_a_resumed_sweep_expects_this_machines_walls_before_anothers(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import sb3_bonn.benchmark as benchmark
-
-    monkeypatch.setattr(benchmark, "machine_description", lambda: "cpu A")
-    results = tmp_path / "runs.csv"
-    # The file holds BONN runs from this machine (10,000 s) and from a faster one (100 s).
-    for seed, machine, wall in ((0, "cpu A", 10_000.0), (1, "cpu B", 100.0)):
-        spec = benchmark.with_settings(RunSpec("CartPole-v0", "bonn", seed, 0.5, timesteps=200))
-        benchmark._append(results, {**instant_run(spec, None, None), "wall_s": wall, "machine": machine})
-    logs: list[str] = []
-    specs = [RunSpec("CartPole-v0", "rpg", 2, timesteps=200), RunSpec("CartPole-v0", "bonn", 2, 0.5, timesteps=200)]
-    run_sweep(specs, results, workers=1, log=logs.append, runner=kind_run)
-    left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
-    # After the R-PG run, the BONN run is expected to take this machine's 10,000 s, not the 5,050 s
-    # of both machines' runs pooled.
-    assert left == pytest.approx([10_000, 0], abs=60)
-
-
 def test_a_runs_kind_leaves_out_its_seed_and_its_control_rate_only() -> None:
     coin = RunSpec("CartPole-v0", "bonn", 0, 0.5, gate="coin", gate_rate=0.23)
     assert run_kind(coin.key) == run_kind(dataclasses.replace(coin, seed=3, gate_rate=0.25).key)
     for other in (dict(gate="periodic"), dict(acquisition_cost=1.0), dict(epsilon=0.25)):
         assert run_kind(coin.key) != run_kind(dataclasses.replace(coin, **other).key)
-
-
-@pytest.mark.usefixtures("one_at_a_time")
-def test_a_resumed_sweep_expects_each_run_to_take_what_its_kind_took(tmp_path: Path) -> None:
-    def specs(seed: int) -> list[RunSpec]:
-        return [RunSpec("CartPole-v0", "rpg", seed, timesteps=200), RunSpec("CartPole-v0", "bonn", seed, 0.5, timesteps=200)]
-
-    run_sweep(specs(0), tmp_path / "runs.csv", workers=1, log=lambda _: None, runner=kind_run)
-    logs: list[str] = []
-    run_sweep(specs(0) + specs(1), tmp_path / "runs.csv", workers=1, log=logs.append, runner=kind_run)
-    left = [float(line.rsplit("~", 1)[1].removesuffix(" s left")) for line in logs if line.startswith("[")]
-    # After seed 1's R-PG run, its BONN run is expected to take seed 0's 10,000 s (the mean of the
-    # runs finished, 100 s, would have said 100 s); then nothing is left.
-    assert left == pytest.approx([10_000, 0], abs=60)
-
-
-def test_a_changed_hyperparameter_file_does_not_match_older_runs(tmp_path: Path) -> None:
-    hyperparams = tmp_path / "rpg.yml"
-    hyperparams.write_text("CartPole-v1:\n  n_episodes: 4\n  learning_rate: 0.01\n")
-    spec = RunSpec("CartPole-v1", "rpg", 0, timesteps=200)
-    assert with_settings(spec, str(hyperparams)) == with_settings(spec, str(hyperparams))
-    logs: list[str] = []
-
-    def sweep() -> None:
-        run_sweep([spec], tmp_path / "runs.csv", 1, hyperparams=str(hyperparams), log=logs.append, runner=instant_run)
-
-    sweep()
-    sweep()
-    assert logs[0].startswith("0 of 1 runs already")
-    assert any(line.startswith("1 of 1 runs already") for line in logs)
-    hyperparams.write_text("CartPole-v1:\n  n_episodes: 4\n  learning_rate: 0.02\n")
-    logs.clear()
-    sweep()  # the same run under another learning rate is another run
-    assert logs[0].startswith("0 of 1 runs already")
-    assert len(read_results(tmp_path / "runs.csv")) == 2
-    # A variant of the file's entry is part of a run's settings: the noisy rooms' R-PG decays its rate.
-    rooms = [with_settings(RunSpec("Rooms3x3-v0", "rpg", 0, epsilon=eps)).settings for eps in (0.0, 0.25)]
-    assert rooms[0] != rooms[1]
-
-
-def test_a_failed_run_does_not_lose_the_others(tmp_path: Path) -> None:
-    path = tmp_path / "runs.csv"
-    specs = [RunSpec("CartPole-v1", "rpg", seed, timesteps=200) for seed in range(3)]
-    logs: list[str] = []
-    with pytest.raises(RuntimeError, match="1 of 3 runs failed") as failure:
-        run_sweep(specs, path, workers=1, log=logs.append, runner=fail_on_seed_1)
-    assert '"seed":1' in str(failure.value)
-    assert any(line.startswith("FAILED CartPole-v1 eps=0.0 rpg seed=1") for line in logs)
-    assert sorted(r["seed"] for r in read_results(path)) == ["0", "2"]  # both written, and kept
 
 
 def test_bad_sweeps_fail_before_any_run(tmp_path: Path) -> None:
@@ -333,20 +219,34 @@ def test_controls_of_a_run_with_a_low_level_can_be_swept() -> None:
 
 
 def test_table1_with_a_failed_run_writes_what_finished_then_raises(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import sb3_bonn.benchmark as benchmark
+    import sb3_bonn.benchmarks.sweep as sweep
+    import sb3_bonn.benchmarks.table1 as benchmark
 
-    def fake_sweep(specs, results, *args, **kwargs):  # every run but R-PG finishes, instantly, keyed as a sweep keys it
-        for spec in specs:
-            if spec.algo != "rpg":
-                row = dict.fromkeys(FIELDS, "1")
-                row.update(key=benchmark.with_settings(spec).key, env=spec.env, epsilon=spec.epsilon,
-                           algo=spec.label, seed=spec.seed, low_level="", obs_fraction="0.25",
-                           **{"lambda": spec.acquisition_cost or ""})  # fmt: skip
-                benchmark._append(Path(results), row)
-        if any(spec.algo == "rpg" for spec in specs):
-            raise RuntimeError("1 of 4 runs failed")
+    class FakeSweep:  # every run but R-PG finishes, instantly, keyed as a sweep keys it
+        def __init__(self, results: Path, *args: object, **kwargs: object) -> None:
+            self.results = Path(results)
 
-    monkeypatch.setattr(benchmark, "run_sweep", fake_sweep)
+        def check(self, specs: list[RunSpec]) -> None:
+            pass
+
+        def __enter__(self) -> "FakeSweep":
+            return self
+
+        def __exit__(self, *exc: object) -> None:
+            pass
+
+        def run(self, specs: list[RunSpec]) -> None:
+            for spec in specs:
+                if spec.algo != "rpg":
+                    row = dict.fromkeys(FIELDS, "1")
+                    row.update(key=with_settings(spec).key, env=spec.env, epsilon=spec.epsilon, algo=spec.label,
+                               seed=spec.seed, low_level="", obs_fraction="0.25",
+                               **{"lambda": spec.acquisition_cost or ""})  # fmt: skip
+                    append_row(self.results, row)
+            if any(spec.algo == "rpg" for spec in specs):
+                raise RuntimeError("1 of 4 runs failed")
+
+    monkeypatch.setattr(sweep, "Sweep", FakeSweep)
     with pytest.raises(RuntimeError, match="1 of 4 runs failed"):
         benchmark.run_table1(seeds=1, rows=["CartPole-v0:0.25"], out=tmp_path, log=lambda _: None)
     labels = sorted(r["algo"] for r in read_results(tmp_path / "table1.csv"))
@@ -412,7 +312,8 @@ def test_pareto_report_judges_the_means_each_seed_and_the_papers_point() -> None
 
 
 def test_pareto_means_each_point_over_seeds_and_marks_each_front(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import sb3_bonn.benchmark as benchmark
+    import sb3_bonn.benchmarks.sweep as sweep
+    from sb3_bonn.common.output import pyplot
 
     # (algo, low_level, lambda, seed, reward, obs): blind at lambda 1 is dominated by blind at 0.5.
     runs = [("rpg", "", "", 0, -10.0, 1.0), ("rpg", "", "", 1, -12.0, 1.0),
@@ -426,8 +327,8 @@ def test_pareto_means_each_point_over_seeds_and_marks_each_front(tmp_path: Path,
         return [dict(dict.fromkeys(FIELDS, "0"), algo=a, low_level=split, seed=str(s), reward_mean=str(r), obs_fraction=str(o),
                      **{"lambda": c}) for a, split, c, s, r, o in runs]  # fmt: skip
 
-    monkeypatch.setattr(benchmark, "run_sweep", fake_sweep)
-    plt = benchmark.pyplot()
+    monkeypatch.setattr(sweep, "run_sweep", fake_sweep)
+    plt = pyplot()
     figures: list = []
     monkeypatch.setattr(plt, "close", figures.append)  # keep the figure to read what was drawn
     png = run_pareto(env="Rooms2x2-v0", epsilon=0.25, lambdas=(0.5, 1.0), seeds=2, out=tmp_path, log=lambda _: None)

@@ -1,4 +1,3 @@
-import pickle
 from pathlib import Path
 
 import numpy as np
@@ -6,7 +5,7 @@ import pytest
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_bonn.benchmark import RunSpec, checkpoint_path, execute, run_sweep, with_settings
+from sb3_bonn.benchmarks.runs import RunSpec, execute
 from sb3_bonn.common.checkpoint import UpdateCheckpoint, env_generators, learn_resumable
 from sb3_bonn.zoo import build
 
@@ -37,8 +36,10 @@ def test_a_run_stopped_and_resumed_ends_as_the_unbroken_run(tmp_path: Path, algo
     path = tmp_path / "run.pkl"
     stopped, _ = build(**kwargs)
     # A checkpoint at every update; the run is killed in the middle of a collection.
-    learn_resumable(stopped, STEPS, path, every=1e-9, callback=StopAt(STEPS // 2))
+    saves: list[Path] = []
+    learn_resumable(stopped, STEPS, path, every=1e-9, callback=StopAt(STEPS // 2), on_save=saves.append)
     assert path.exists()
+    assert saves and set(saves) == {path}  # each save handed on (a sweep gives it to Ray Tune)
     assert 0 < stopped.num_timesteps < STEPS
     fresh, _ = build(**kwargs)
     resumed, before = learn_resumable(fresh, STEPS, path, every=1e-9)
@@ -67,25 +68,8 @@ def test_a_recurrent_ppo_run_is_not_checkpointed(tmp_path: Path) -> None:
         model.learn(16, callback=UpdateCheckpoint(tmp_path / "run.pkl"))
     with pytest.raises(ValueError, match="every must be > 0 seconds"):
         UpdateCheckpoint(tmp_path / "run.pkl", every=0.0)
-    # The sweep's runner trains it from the start, and writes no checkpoint.
+    # The sweep's run trains it from the start, and writes no checkpoint.
     spec = RunSpec("CartPole-v1", "recurrent_ppo", 0, timesteps=64)
     row = execute(spec, None, None, tmp_path / "ppo.pkl")
     assert row["timesteps"] >= 64
     assert not (tmp_path / "ppo.pkl").exists()
-
-
-def test_a_sweep_drops_a_runs_checkpoint_once_its_line_is_written(tmp_path: Path) -> None:
-    results = tmp_path / "runs.csv"
-    spec = with_settings(RunSpec("CartPole-v0", "bonn", 0, acquisition_cost=0.5, timesteps=2_000))
-    path = checkpoint_path(results, spec)
-    assert path.parent == tmp_path / "runs.checkpoints"
-    # A checkpoint left by a stopped sweep: the run goes on from it, then the file goes.
-    model, _ = build(**spec.model_kwargs())
-    learn_resumable(model, 2_000, path, every=1e-9, callback=StopAt(1_000))
-    # Marked as if its first part had taken a million seconds: the row's wall time tells it was taken up.
-    payload = pickle.loads(path.read_bytes())
-    path.write_bytes(pickle.dumps({**payload, "elapsed": 1e6}))
-    (row,) = run_sweep([spec], results, workers=1, log=lambda _: None)
-    assert not path.exists()
-    assert int(row["timesteps"]) >= 2_000
-    assert 1e6 < float(row["wall_s"]) < 1e6 + 600

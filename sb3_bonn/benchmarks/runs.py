@@ -7,13 +7,11 @@ import dataclasses
 import hashlib
 import heapq
 import json
-import multiprocessing
 import os
 import platform
 import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -282,18 +280,6 @@ def time_left(going: Sequence[tuple[float, float]], queued: Sequence[float], wor
     return max(free, default=0.0)
 
 
-def checkpoint_path(results: Path, spec: RunSpec) -> Path:
-    """
-    Where a sweep keeps the checkpoint of a run: ``<results>.checkpoints/<the key's digest>.pkl``,
-    beside the results file, so that one sweep's runs never take up another's.
-
-    :param results: the sweep's results file.
-    :param spec: the run, with its settings (:func:`with_settings`).
-    """
-    digest = hashlib.sha256(spec.key.encode()).hexdigest()[:16]
-    return results.with_name(f"{results.stem}.checkpoints") / f"{digest}.pkl"
-
-
 def run_kind(key: str) -> str:
     """
     A run's key without its seed and its control gate's rate (each control seed has its own):
@@ -302,115 +288,6 @@ def run_kind(key: str) -> str:
     :param key: :attr:`RunSpec.key`.
     """
     return json.dumps({k: v for k, v in json.loads(key).items() if k not in ("seed", "gate_rate")}, sort_keys=True)
-
-
-def run_sweep(
-    specs: Sequence[RunSpec],
-    results: str | Path,
-    workers: int | None = None,
-    tensorboard_log: str | None = None,
-    hyperparams: str | None = None,
-    log: Callable[[str], None] = print,
-    runner: Callable[[RunSpec, str | None, str | None, Path], dict[str, Any]] = execute,
-) -> list[dict[str, str]]:
-    """
-    Run every spec not already in ``results`` under the same hyperparameters (:func:`with_settings`:
-    a run trained under other settings of the files is trained again), ``workers`` processes at a
-    time, appending each finished run to the CSV as soon as it ends, with a progress line of runs
-    done and time left (:func:`time_left`).
-    Every setting is built once first (:func:`check_specs`). A run that fails is logged and the
-    others go on; the sweep raises at the end, naming the failed runs. Each run keeps its
-    checkpoint in the folder ``<results>.checkpoints`` (:func:`checkpoint_path`) until its line
-    is written, so that a sweep stopped mid-run goes on from the run's last checkpoint.
-
-    :param specs: the runs.
-    :param results: the CSV file of finished runs (read first, to skip what is done).
-    :param workers: parallel processes (default: the number of cores).
-    :param tensorboard_log: one TensorBoard folder for every run.
-    :param hyperparams: a hyperparameter file or folder (default: ``benchmarks/hyperparams``).
-    :param log: where progress lines go.
-    :param runner: what trains and evaluates one run in a worker (default :func:`execute`), a
-        module-level function so that a spawned process can import it; it is given the run, the
-        TensorBoard folder, the hyperparameters and the run's checkpoint file.
-    :return: the rows of every spec, from this sweep or an earlier one.
-    :raises RuntimeError: after the sweep, if any run failed.
-    """
-    if workers is not None and workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    results = Path(results)
-    specs = [with_settings(s, hyperparams) for s in specs]
-    rows = read_results(results)
-    done = {r["key"] for r in rows}
-    todo = [s for s in dict.fromkeys(specs) if s.key not in done]
-    total = len(set(specs))
-    workers = workers or os.cpu_count() or 1
-    plural = "s" * (workers != 1)
-    log(f"{total - len(todo)} of {total} runs already in {results}; {len(todo)} to go with {workers} worker{plural}")
-    check_specs(todo, hyperparams)
-    results.parent.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    finished = 0  # runs of this sweep
-    # A run is expected to take its kind's mean wall time, the file's earlier runs counted (a
-    # resumed sweep knows its BONN runs' length before its first BONN run ends), else the mean of all.
-    # Walls compare only on one machine: another machine's runs count only for a kind with none here.
-    here = machine_description()
-    kind_walls: dict[str, list[float]] = {}
-    elsewhere: dict[str, list[float]] = {}
-    for r in rows:
-        (kind_walls if r["machine"] == here else elsewhere).setdefault(run_kind(r["key"]), []).append(float(r["wall_s"]))
-
-    def expected(spec: RunSpec) -> float:
-        kind = run_kind(spec.key)
-        known = kind_walls.get(kind) or elsewhere.get(kind)
-        if not known:  # every wall of both machines (a union of the dicts would drop one side of a kind on both)
-            known = [w for walls in (kind_walls, elsewhere) for ws in walls.values() for w in ws]
-        return sum(known) / len(known)
-
-    failed: list[str] = []
-    if todo:
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            pending: dict[Future[dict[str, Any]], RunSpec] = {
-                pool.submit(runner, spec, tensorboard_log, hyperparams, checkpoint_path(results, spec)): spec for spec in todo
-            }
-            began: dict[Future[dict[str, Any]], float] = {}  # the runs going: when each started
-            while pending:
-                # The pool starts runs in the order they were submitted, one as each worker frees up.
-                for future in list(pending)[:workers]:
-                    began.setdefault(future, time.perf_counter())
-                complete, _ = wait(pending, return_when=FIRST_COMPLETED)
-                # Every run that ended is taken off before any is logged: the time left after the
-                # first of several ending together must not count the others as still going.
-                ended = [(future, pending.pop(future)) for future in complete]
-                for future, _ in ended:
-                    began.pop(future, None)  # runs shorter than a turn of this loop were never seen going
-                for future, spec in ended:
-                    try:
-                        row = future.result()
-                    except Exception as error:  # the other runs go on; this one is reported at the end
-                        failed.append(f"{spec.key}: {error!r}")
-                        log(f"FAILED {spec.env} eps={spec.epsilon} {spec.label} seed={spec.seed}: {error!r}")
-                        continue
-                    append_row(results, row)
-                    checkpoint_path(results, spec).unlink(missing_ok=True)  # only once its line is safe
-                    finished += 1
-                    kind_walls.setdefault(run_kind(spec.key), []).append(float(row["wall_s"]))
-                    now = time.perf_counter()
-                    elapsed = now - start
-                    # From the runs' own times, not the sweep's: after a restart the first run to
-                    # end is one of several going, and elapsed / finished would count it alone.
-                    going = [(expected(pending[f]), now - t) for f, t in began.items()]
-                    queued = [expected(s) for f, s in pending.items() if f not in began]
-                    left = time_left(going, queued, workers)
-                    log(
-                        f"[{total - len(todo) + finished}/{total}] {spec.env} eps={spec.epsilon} {spec.label} "
-                        f"lambda={spec.acquisition_cost} seed={spec.seed}: reward {row['reward_mean']:.1f}, "
-                        f"obs {row['obs_fraction']:.3f} ({row['wall_s']:.0f} s); {elapsed:.0f} s elapsed, ~{left:.0f} s left"
-                    )
-    if failed:
-        raise RuntimeError(f"{len(failed)} of {len(todo)} runs failed (the others are in {results}):\n" + "\n".join(failed))
-    keys = {s.key for s in specs}
-    return [r for r in read_results(results) if r["key"] in keys]
 
 
 def machine_description() -> str:

@@ -11,6 +11,7 @@ updates). The results CSV, one line a run, is written from the trials' results a
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import hashlib
 import os
@@ -322,6 +323,20 @@ class Sweep:
         self.max_failures, self.checkpoint_every = max_failures, checkpoint_every
         self.cpus = 0
         self._stack: list[Any] = []
+        self._checked: set[RunSpec] = set()
+
+    def check(self, specs: Sequence[RunSpec]) -> None:
+        """
+        Build (without training) one model of every setting among ``specs`` not built yet
+        (:func:`~sb3_bonn.benchmarks.runs.check_specs`): called before the sweep starts Ray, a bad
+        setting fails at once.
+
+        :param specs: the runs.
+        """
+        settings = [s for s in dict.fromkeys(dataclasses.replace(s, seed=0, settings=None) for s in specs)
+                    if s not in self._checked]  # fmt: skip
+        check_specs(settings, self.hyperparams)
+        self._checked.update(settings)
 
     def __enter__(self) -> Sweep:
         read_results(self.results)  # a file of another version is refused before Ray starts
@@ -362,13 +377,15 @@ class Sweep:
         :raises RuntimeError: after the sweep, if any run failed or did not finish.
         """
         specs = list(dict.fromkeys(with_settings(s, self.hyperparams) for s in specs))
+        if not specs:
+            return []
         rows = read_results(self.results)
         done = {r["key"] for r in rows}
         todo = [s for s in specs if s.key not in done]
         self.log(f"{len(specs) - len(todo)} of {len(specs)} runs already in {self.results}; "
                  f"{len(todo)} to go on {self.cpus} CPUs")  # fmt: skip
         if todo:
-            check_specs(todo, self.hyperparams)
+            self.check(todo)
             self._fit(todo, self.experiment(specs), len(specs), rows)
         keys = {s.key for s in specs}
         return [r for r in read_results(self.results) if r["key"] in keys]
@@ -377,6 +394,9 @@ class Sweep:
         token = str(experiment)
         progress = _LIVE[token] = Progress(token, self.results, total, rows, self.cpus, self.log)
         trainable = tune.with_resources(run_trial, {"cpu": 1})
+        # Every checkpoint of a run is written into the experiment's state at once (so that a stop
+        # loses none): the snapshots this takes are wanted, Ray's warning that they are many is not.
+        os.environ.setdefault("TUNE_WARN_EXCESSIVE_EXPERIMENT_CHECKPOINT_SYNC_THRESHOLD_S", "0")
         try:
             if tune.Tuner.can_restore(token):
                 self.log(f"resuming Ray's experiment {experiment}")
@@ -431,5 +451,7 @@ def run_sweep(specs: Sequence[RunSpec], results: str | Path, **kwargs: Any) -> l
     :param kwargs: the keywords of :class:`Sweep`.
     :return: the rows of every spec, from this sweep or an earlier one.
     """
-    with Sweep(results, **kwargs) as sweep:
+    sweep = Sweep(results, **kwargs)
+    sweep.check(specs)
+    with sweep:
         return sweep.run(specs)

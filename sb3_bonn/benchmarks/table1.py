@@ -274,7 +274,10 @@ def run_table1(
     results = out / f"{name}.csv"
     before = len(read_results(results))
     failures: list[str] = []
-    with Sweep(results, workers, tensorboard_log, log=log, address=address) as sweep:
+    learned_specs = table1_specs(selected, seeds, timesteps, algos)
+    sweep = Sweep(results, workers, tensorboard_log, log=log, address=address)
+    sweep.check(learned_specs)
+    with sweep:
 
         def finished(specs: list[RunSpec]) -> list[dict[str, str]]:
             """The finished rows of ``specs``; a failed run is kept for the end, the rest go on."""
@@ -287,7 +290,7 @@ def run_table1(
             keys = {with_settings(s).key for s in specs}
             return [r for r in read_results(results) if r["key"] in keys]
 
-        learned = finished(table1_specs(selected, seeds, timesteps, algos))
+        learned = finished(learned_specs)
         finished(control_specs(r for r in learned if r["algo"] == "bonn"))
         report = out / f"{name}.md"
         ran = len(read_results(results)) - before
