@@ -8,7 +8,7 @@ TORCH := torch==2.13.0
 TORCH_INDEX ?=
 STAMP := $(VENV)/.installed
 
-.PHONY: install test demo lint bench-speed bench-cartpole clean
+.PHONY: install test demo lint bench-speed bench-cartpole bench-sweep clean
 
 install: $(STAMP)
 
@@ -35,6 +35,9 @@ bench-speed: install
 
 bench-cartpole: install
 	$(PY) benchmarks/cartpole.py --seeds 5 --workers 2
+
+bench-sweep: install
+	$(PY) benchmarks/sweep_overhead.py --runs 8 --workers 2 --timesteps 50000 --rounds 2
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache .ruff_cache

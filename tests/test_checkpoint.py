@@ -39,7 +39,7 @@ def test_a_run_stopped_and_resumed_ends_as_the_unbroken_run(tmp_path: Path, algo
     saves: list[Path] = []
     learn_resumable(stopped, STEPS, path, every=1e-9, callback=StopAt(STEPS // 2), on_save=saves.append)
     assert path.exists()
-    assert saves and set(saves) == {path}  # each save handed on (a sweep gives it to Ray Tune)
+    assert set(saves) == {path}  # each save handed on (a sweep gives it to Ray Tune)
     assert 0 < stopped.num_timesteps < STEPS
     fresh, _ = build(**kwargs)
     resumed, before = learn_resumable(fresh, STEPS, path, every=1e-9)

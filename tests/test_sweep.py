@@ -17,7 +17,7 @@ import pytest
 import ray
 
 from sb3_bonn.benchmarks.runs import RunSpec, read_results, with_settings
-from sb3_bonn.benchmarks.sweep import CHECKPOINT_FILE, Sweep, SweepInterrupted, run_sweep
+from sb3_bonn.benchmarks.sweep import CHECKPOINT_FILE, RAY_SYSTEM_CONFIG, Sweep, SweepInterrupted, run_sweep
 from sb3_bonn.benchmarks.table1 import table1_specs
 from sb3_bonn.cli import main
 from sb3_bonn.common.checkpoint import resume
@@ -31,7 +31,7 @@ QUICK = ["benchmark", "table1", "--quick", "--timesteps", "300", "--rows", "Cart
 @pytest.fixture(scope="module", autouse=True)
 def local_ray() -> Iterator[None]:
     """One local Ray of two CPUs for the file's tests: a sweep uses the Ray it finds running."""
-    ray.init(address="local", num_cpus=2, include_dashboard=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, _system_config=RAY_SYSTEM_CONFIG)
     yield
     ray.shutdown()
 
@@ -173,6 +173,7 @@ def cluster() -> Iterator[str]:
     head = subprocess.Popen(
         [str(BIN / "ray"), "start", "--head", "--block", "--node-ip-address", "127.0.0.1", "--port", str(port),
          "--num-cpus", "2", "--include-dashboard", "false", "--disable-usage-stats", "--temp-dir", temp,
+         "--system-config", json.dumps(RAY_SYSTEM_CONFIG),
          *(x for item in ports.items() for x in item)],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
     )  # fmt: skip

@@ -45,6 +45,9 @@ from sb3_bonn.benchmarks.runs import (
 MAX_FAILURES = 1  # retries of a failed trial (a lost worker, a killed process) before it is reported
 CONNECT_TIMEOUT = 10.0  # seconds to reach a cluster's address before giving up
 CHECKPOINT_FILE = "run.pkl"
+# Ray gives a worker process 60 s to start; on a machine busy with other work, importing torch
+# in a new process has taken longer, and the trial failed without a run.
+RAY_SYSTEM_CONFIG = {"worker_register_timeout_seconds": 600}
 
 
 def run_trial(config: dict[str, Any]) -> None:
@@ -232,7 +235,8 @@ def ray_running(address: str | None = None, workers: int | None = None) -> Itera
             check_reachable(address)
             ray.init(address=address, include_dashboard=False, configure_logging=False)
         else:
-            ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, include_dashboard=False)
+            ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, include_dashboard=False,
+                     _system_config=RAY_SYSTEM_CONFIG)  # fmt: skip
     try:
         yield int(ray.cluster_resources().get("CPU", 1))
     finally:
