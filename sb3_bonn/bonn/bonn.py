@@ -10,13 +10,15 @@ import torch as th
 from stable_baselines3.common.env_util import is_wrapped
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.type_aliases import GymEnv
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 from sb3_bonn.common.buffers import EpisodeBatch
-from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, step_mean
+from sb3_bonn.common.episodic import EnvSource, EpisodicPolicyGradient, obs_fraction, step_mean
+from sb3_bonn.common.lagrangian import PIDLagrangian
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
-from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel, as_low_level, check_cost
+from sb3_bonn.common.vec_env import AcquisitionVecEnv
+from sb3_bonn.common.wrappers import AcquisitionWrapper, LowLevel, as_low_level, check_budget, check_cost
 
 DEFAULT_ACQUISITION_COST = 0.5
 
@@ -28,10 +30,13 @@ class BONN(EpisodicPolicyGradient):
     decision ``sigma_t`` as an internal action, trained on the budgeted reward
     ``r* = r - lambda * sigma`` (equations 3 and 4).
 
-    The environment is wrapped in :class:`~sb3_bonn.AcquisitionWrapper` when it is not already:
-    pass an id or a plain environment with ``acquisition_cost`` and ``low_level``; an
-    environment (or a ``VecEnv`` of environments) that is already wrapped is used as it is,
-    and its cost is the one used.
+    The environment gets the acquisition step when it has none: pass an id, a plain environment
+    or a plain ``VecEnv`` (``make_vec_env("CartPole-v0", n_envs=8)``) with ``acquisition_cost``
+    and ``low_level``, and :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` goes around its
+    ``VecEnv``; an id with a batched form (CartPole, the rooms, the maze) trains on the batched
+    environment. An environment (or a ``VecEnv`` of environments) already wrapped in
+    :class:`~sb3_bonn.AcquisitionWrapper` or ``AcquisitionVecEnv`` is used as it is, and its
+    cost is the one used.
 
     :param policy: ``"BonnPolicy"``, ``"DiscreteBonnPolicy"`` (D-BONN, Section 4.3) or a policy class.
     :param env: a registered id, a ``gymnasium.Env`` or a ``VecEnv``.
@@ -51,6 +56,17 @@ class BONN(EpisodicPolicyGradient):
         top of ``ent_coef`` (which rewards the entropy of every choice). Not in the paper: it keeps
         the gate trying not to acquire where it has become sure it must, so that the actor learns
         those steps without ``y``.
+    :param target_obs_rate: the acquisition rate to keep to instead of a price: lambda in the
+        training reward becomes the Lagrange multiplier of "acquisitions / steps <= target",
+        moved after every batch by :class:`~sb3_bonn.common.lagrangian.PIDLagrangian` from 0, so
+        that no sweep of lambda is needed to reach a rate (``train/acquisition_cost`` logs it).
+        The environment's own ``acquisition_cost`` (the reward it reports) is then unused by the
+        update. Not in the paper, whose lambda is fixed; it takes no ``cost_warmup`` or
+        ``cost_delay``, which would fight the controller.
+    :param lagrangian_kwargs: the multiplier's gains (``ki``, ``kp``, ``kd``, ``initial``).
+    :param max_acquisitions: a hard budget of acquisitions per episode, given to the acquisition
+        step that BONN puts around an environment (see :class:`~sb3_bonn.AcquisitionWrapper`);
+        an environment already wrapped keeps its own. Not in the paper.
     :param kwargs: the keywords of
         :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient` (``learning_rate``,
         ``n_episodes``, ``baseline``, ``n_envs``, ``seed``, ``policy_kwargs``, ...).
@@ -71,6 +87,9 @@ class BONN(EpisodicPolicyGradient):
         cost_warmup: float = 0.0,
         cost_delay: float = 0.0,
         gate_ent_coef: float = 0.0,
+        target_obs_rate: float | None = None,
+        lagrangian_kwargs: dict[str, float] | None = None,
+        max_acquisitions: int | None = None,
         **kwargs: Any,
     ) -> None:
         if acquisition_cost is not None:
@@ -82,6 +101,16 @@ class BONN(EpisodicPolicyGradient):
             raise ValueError(f"cost_delay + cost_warmup must be <= 1 (the whole training); got {cost_delay} + {cost_warmup}")
         if gate_ent_coef < 0:
             raise ValueError(f"gate_ent_coef must be >= 0, got {gate_ent_coef}")
+        if target_obs_rate is not None and (cost_warmup or cost_delay):
+            raise ValueError(
+                "target_obs_rate moves lambda by itself from 0 (acquisitions free while the rate is under the "
+                "target): it takes no cost_warmup or cost_delay schedule"
+            )
+        # Built now, so that a bad target or gain is refused before any work.
+        self.lagrangian = None if target_obs_rate is None else PIDLagrangian(target_obs_rate, **(lagrangian_kwargs or {}))
+        self.target_obs_rate = target_obs_rate
+        self.lagrangian_kwargs = lagrangian_kwargs
+        self.max_acquisitions = check_budget(max_acquisitions)
         self.acquisition_cost = acquisition_cost
         self.low_level = as_low_level(low_level)
         self.cost_warmup = cost_warmup
@@ -98,12 +127,16 @@ class BONN(EpisodicPolicyGradient):
     def _wrapper_settings(env: GymEnv) -> tuple[float, list[Any] | None] | None:
         """The cost and split an environment is already wrapped with (``None`` if it is not)."""
         if isinstance(env, VecEnv):
+            level = env
+            while isinstance(level, VecEnvWrapper):
+                if isinstance(level, AcquisitionVecEnv):
+                    return level.acquisition_cost, level.low_level
+                level = level.venv
             wrapped = env.env_is_wrapped(AcquisitionWrapper)
+            if not any(wrapped):
+                return None  # a plain VecEnv: BONN puts the acquisition step around it
             if not all(wrapped):
-                raise ValueError(
-                    "a VecEnv given to BONN must hold AcquisitionWrapper environments, e.g. "
-                    "make_vec_env(env_id, wrapper_class=AcquisitionWrapper, wrapper_kwargs=dict(acquisition_cost=...))"
-                )
+                raise ValueError("some environments of the VecEnv are wrapped in AcquisitionWrapper and some are not")
             costs = env.get_attr("acquisition_cost")
             low_levels = env.get_attr("low_level")
         elif is_wrapped(env, AcquisitionWrapper):
@@ -125,16 +158,19 @@ class BONN(EpisodicPolicyGradient):
             if self.low_level is None:
                 self.low_level = settings[1]
 
-    def prepare_env(self, env: EnvSource, n_envs: int = 1, seed: int | None = None) -> VecEnv:
+    def prepare_env(self, env: EnvSource, n_envs: int = 1, seed: int | None = None, batched: bool | None = None) -> VecEnv:
         """
         :meth:`EpisodicPolicyGradient.prepare_env` for BONN: an environment already wrapped must
         carry this model's cost and split (``set_env``, ``load`` and the evaluation meet
-        environments after the constructor chose them), and a plain one wrapped without a
-        ``Monitor`` gets it under the acquisition wrapper, where it records the task's reward.
+        environments after the constructor chose them); any other, a plain ``VecEnv`` among them,
+        gets the acquisition step of :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` above its
+        ``Monitor`` (which then records the task's reward).
 
-        :param env: a registered id, a function making an environment, a ``gymnasium.Env`` or a ``VecEnv``.
+        :param env: a registered id, an ``EnvMaker``, a function making an environment, a
+            ``gymnasium.Env`` or a ``VecEnv``.
         :param n_envs: number of copies of an id or a function.
         :param seed: seed of the copies.
+        :param batched: take an environment's batched form where it has one (``None``: the model's).
         :return: the vectorised, wrapped environment.
         """
         settings = self._wrapper_settings(env) if isinstance(env, (gym.Env, VecEnv)) else None
@@ -150,13 +186,13 @@ class BONN(EpisodicPolicyGradient):
                     "put a Monitor under the AcquisitionWrapper (or pass the unwrapped environment)"
                 )
             env = AcquisitionWrapper(Monitor(env.env), env.acquisition_cost, env.low_level)
-        return super().prepare_env(env, n_envs, seed)
+        return super().prepare_env(env, n_envs, seed, batched)
 
-    def _wrap_base_env(self, env: gym.Env) -> gym.Env:
-        if is_wrapped(env, AcquisitionWrapper):
-            return env
+    def _wrap_vec_env(self, vec_env: VecEnv) -> VecEnv:
+        if self._wrapper_settings(vec_env) is not None:
+            return vec_env
         assert self.acquisition_cost is not None
-        return AcquisitionWrapper(env, self.acquisition_cost, self.low_level)
+        return AcquisitionVecEnv(vec_env, self.acquisition_cost, self.low_level, getattr(self, "max_acquisitions", None))
 
     def current_acquisition_cost(self) -> float:
         """The lambda of the schedule now, delay and warm-up applied (training uses the highest reached)."""
@@ -177,12 +213,19 @@ class BONN(EpisodicPolicyGradient):
         return self.gate_ent_coef * gate_entropy
 
     def _training_rewards(self, batch: EpisodeBatch) -> np.ndarray:
-        """``r - lambda_now * sigma``: the environment charged the full lambda, the warm-up gives part back."""
+        """``r - lambda_now * sigma``: the environment charged the full lambda, the warm-up (or the
+        multiplier of ``target_obs_rate``) gives part back, or charges more."""
         assert self.acquisition_cost is not None
+        sigma = self.policy.acquisitions(batch.actions.cpu().numpy())
+        if self.lagrangian is not None:
+            # The price of this batch is the one it was sampled under; the rate it shows moves the next.
+            cost_now = self.lagrangian.value
+            self.lagrangian.update(obs_fraction(sigma.sum(axis=0, where=batch.mask.cpu().numpy()), batch.lengths))
+            self.logger.record("train/acquisition_cost", cost_now)
+            return batch.rewards + (self.acquisition_cost - cost_now) * sigma * batch.mask.cpu().numpy()
         # lambda never falls back: a model that goes on learning (loaded, or with a second learn
         # call, whose progress starts again) is not retrained at a lower cost than it reached.
         cost_now = max(self.current_acquisition_cost(), self._cost_reached)
         self._cost_reached = cost_now
         self.logger.record("train/acquisition_cost", cost_now)
-        sigma = self.policy.acquisitions(batch.actions.cpu().numpy())
         return batch.rewards + (self.acquisition_cost - cost_now) * sigma * batch.mask.cpu().numpy()
