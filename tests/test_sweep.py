@@ -31,14 +31,7 @@ QUICK = ["benchmark", "table1", "--quick", "--timesteps", "300", "--rows", "Cart
 @pytest.fixture(scope="module", autouse=True)
 def local_ray() -> Iterator[None]:
     """One local Ray of two CPUs for the file's tests: a sweep uses the Ray it finds running."""
-    for attempt in range(3):  # Ray waits 30 s for its raylet, which a machine busy with other work can exceed
-        try:
-            ray.init(address="local", num_cpus=2, include_dashboard=False, _system_config=RAY_SYSTEM_CONFIG)
-            break
-        except Exception:
-            ray.shutdown()
-            if attempt == 2:
-                raise
+    ray.init(address="local", num_cpus=2, include_dashboard=False, _system_config=RAY_SYSTEM_CONFIG)
     yield
     ray.shutdown()
 
