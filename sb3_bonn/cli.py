@@ -17,7 +17,8 @@ import gymnasium as gym
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_bonn.benchmark import PAPER_TABLE1, RESULTS_DIR, TABLE1_ALGOS, group, read_results
+from sb3_bonn.benchmarks.runs import RESULTS_DIR, group, read_results
+from sb3_bonn.benchmarks.table1 import PAPER_TABLE1, TABLE1_ALGOS
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.callbacks import ProgressLine
 from sb3_bonn.common.evaluation import evaluate, evaluation_seed
@@ -232,7 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print the result as one JSON line")
 
     bench = sub.add_parser("benchmark", help="reproduce the paper's experiments",
-                           description="Reproduce the paper's experiments as resumable sweeps of independent runs.",
+                           description="Reproduce the paper's experiments as resumable sweeps of independent runs, "
+                           "each a Ray Tune trial.",
                            epilog="run 'sb3-bonn benchmark table1 --help' for the rows and their cost")  # fmt: skip
     which = bench.add_subparsers(dest="which", required=True, metavar="EXPERIMENT")
     pages = {"table1": ("Table 1 with its peers and controls", table1_epilog()),
@@ -240,7 +242,10 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (text, epilog) in pages.items():
         b = which.add_parser(name, help=text, description=text[0].upper() + text[1:] + ". A sweep started again skips "
                              "the runs written to its CSV.", epilog=epilog, formatter_class=HelpFormatter)  # fmt: skip
-        b.add_argument("--workers", type=count(1), help="parallel runs, one core each (default: the number of cores)")
+        b.add_argument("--workers", type=count(1),
+                       help="CPUs of the local Ray, one run each (default: the number of cores)")  # fmt: skip
+        b.add_argument("--address", metavar="HOST:PORT",
+                       help="a running Ray cluster to send the runs to (default: RAY_ADDRESS, else a local Ray)")  # fmt: skip
         b.add_argument("--timesteps", type=step_count, help="every run's budget, a minimum (default: the files')")
         b.add_argument("--tensorboard-log", metavar="DIR", help="TensorBoard folder, one subfolder a run (default: none)")
         b.add_argument("--out", default=None, metavar="DIR", help="results folder (default: benchmarks/results)")
@@ -288,10 +293,12 @@ def _check_low_level(model: BaseAlgorithm, low_level: list[int] | list[str] | No
 
 
 def _benchmark(args: argparse.Namespace) -> None:
-    from sb3_bonn.benchmark import RESULTS_DIR, run_pareto, run_table1
+    from sb3_bonn.benchmarks.pareto import run_pareto
+    from sb3_bonn.benchmarks.runs import RESULTS_DIR
+    from sb3_bonn.benchmarks.table1 import run_table1
 
     common = dict(workers=args.workers, timesteps=args.timesteps, out=args.out or RESULTS_DIR,
-                  tensorboard_log=args.tensorboard_log)  # fmt: skip
+                  tensorboard_log=args.tensorboard_log, address=args.address)  # fmt: skip
     if args.which == "table1":
         report = run_table1(seeds=args.seeds, rows=args.rows, quick=args.quick, algos=args.algos, **common)
         print(report.read_text())
@@ -370,7 +377,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             numbers = analyze(args.kind, args.path, env, episodes=args.episodes, epsilon=args.epsilon, out=args.out,
                               seed=args.seed, drawn=args.drawn)  # fmt: skip
             print(json.dumps(numbers, indent=2, default=float))
-    except (ValueError, TypeError, KeyError, IndexError, FileNotFoundError, RuntimeError, gym.error.Error) as error:
+    except (ValueError, TypeError, KeyError, IndexError, OSError, RuntimeError, gym.error.Error) as error:
         if args.traceback:
             raise  # a bug, not bad input, is told apart by where it was raised
         print(f"sb3-bonn: error: {error}", file=sys.stderr)
