@@ -18,16 +18,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_bonn.benchmark import (
-    CONTROLS,
-    PAPER_PARETO,
-    PAPER_TABLE1,
-    current_room_limit,
-    group,
-    read_results,
-    table1_verdict,
-    undominated,
-)
+from sb3_bonn.benchmarks.pareto import PAPER_PARETO, undominated
+from sb3_bonn.benchmarks.runs import group, read_results
+from sb3_bonn.benchmarks.table1 import CONTROLS, PAPER_TABLE1, current_room_limit, table1_verdict
 from sb3_bonn.common.output import write_text
 
 ROOT = Path(__file__).resolve().parents[1]

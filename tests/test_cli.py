@@ -9,7 +9,8 @@ import pytest
 import torch as th
 
 from sb3_bonn import BONN, RPG, evaluate
-from sb3_bonn.benchmark import FIELDS, table1_rows
+from sb3_bonn.benchmarks.runs import FIELDS
+from sb3_bonn.benchmarks.table1 import table1_rows
 from sb3_bonn.cli import build_parser, format_result, main, parse_low_level, table1_epilog
 from sb3_bonn.common.wrappers import ActionNoiseWrapper
 from sb3_bonn.zoo import build, load_hyperparams, load_model, make_env_source
