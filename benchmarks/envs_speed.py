@@ -41,7 +41,7 @@ import numpy as np
 import torch as th
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from sb3_bonn.benchmark import machine_description
+from sb3_bonn.benchmarks.runs import machine_description
 from sb3_bonn.cli import count, step_count
 from sb3_bonn.common.output import write_text
 from sb3_bonn.zoo import make_env_source, train

@@ -29,7 +29,7 @@ from stable_baselines3 import A2C
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_bonn.benchmark import machine_description
+from sb3_bonn.benchmarks.runs import machine_description
 from sb3_bonn.cli import count, step_count
 from sb3_bonn.common.output import write_text
 from sb3_bonn.zoo import build

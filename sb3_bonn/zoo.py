@@ -37,7 +37,7 @@ def make_env_source(env_id: str, epsilon: float = 0.0) -> EnvMaker:
     The environment of ``env_id`` with the paper's epsilon action noise (see
     :class:`~sb3_bonn.common.vec_env.EnvMaker`), batched where it can be.
 
-    :param env_id: the environment id.
+    :param env_id: the environment id, or ``module:id`` as ``gymnasium.make`` takes it.
     :param epsilon: the probability of a random action.
     """
     return EnvMaker(env_id, epsilon)
