@@ -30,7 +30,14 @@ RESULTS = Path(__file__).parent / "results" / "sweep_overhead.json"
 
 
 def pool_sweep(specs: list[RunSpec], results: Path, workers: int, log: Callable[[str], None]) -> list[dict[str, Any]]:
-    """The peer: the runs in a pool of ``workers`` spawned processes, each row appended as it ends."""
+    """
+    The peer: the runs in a pool of ``workers`` spawned processes, each row appended as it ends.
+
+    :param specs: the runs.
+    :param results: the CSV the rows are appended to.
+    :param workers: processes at a time.
+    :param log: where progress lines go.
+    """
     specs = [with_settings(s) for s in specs]
     check_specs(specs)
     rows = []

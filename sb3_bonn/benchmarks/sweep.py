@@ -145,7 +145,11 @@ class Progress(tune.Callback):
         return _live_progress, (self.token,)
 
     def expected(self, key: str) -> float:
-        """The expected wall time of the run ``key``: its kind's mean, else every finished run's."""
+        """
+        The expected wall time of the run ``key``: its kind's mean, else every finished run's.
+
+        :param key: the run's key.
+        """
         kind = run_kind(key)
         known = self.walls.get(kind) or self.elsewhere.get(kind)
         if not known:
@@ -153,7 +157,12 @@ class Progress(tune.Callback):
         return sum(known) / len(known) if known else 0.0
 
     def status(self, trials: Sequence[Trial], ended: Trial) -> str:
-        """Runs done, running and failed, and the time left."""
+        """
+        Runs done, running and failed, and the time left.
+
+        :param trials: the sweep's trials.
+        :param ended: the trial that just ended.
+        """
         now = time.perf_counter()
         going = [t for t in trials if t.status == Trial.RUNNING and t is not ended]
         queued = [t for t in trials if t.status == Trial.PENDING and t is not ended]
@@ -362,7 +371,11 @@ class Sweep:
             self._stack.pop().__exit__(*exc)
 
     def experiment(self, specs: Sequence[RunSpec]) -> Path:
-        """Where Ray keeps the experiment of ``specs``: ``<results>.ray/<digest of their keys>``."""
+        """
+        Where Ray keeps the experiment of ``specs``: ``<results>.ray/<digest of their keys>``.
+
+        :param specs: the sweep's runs.
+        """
         digest = hashlib.sha256("\n".join(sorted(s.key for s in specs)).encode()).hexdigest()[:16]
         return self.results.with_name(f"{self.results.stem}.ray") / digest
 

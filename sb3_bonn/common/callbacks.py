@@ -14,7 +14,10 @@ from sb3_bonn.common.episodic import EpisodicPolicyGradient, obs_fraction
 
 
 def format_seconds(seconds: float) -> str:
-    """``1 h 02 min``, ``3 min 05 s`` or ``42 s``."""
+    """``1 h 02 min``, ``3 min 05 s`` or ``42 s``.
+
+    :param seconds: a duration.
+    """
     seconds = max(0, round(seconds))
     if seconds >= 3600:
         return f"{seconds // 3600} h {seconds % 3600 // 60:02d} min"
@@ -49,14 +52,20 @@ class ProgressLine(BaseCallback):
         self.total = self.locals["total_timesteps"]
 
     def time_left(self, now: float) -> float | None:
-        """Seconds left at the rate since the first update (``None`` before the second)."""
+        """Seconds left at the rate since the first update (``None`` before the second).
+
+        :param now: the time now (``time.perf_counter``).
+        """
         done = self.num_timesteps - self.first_steps
         if not self.first or done <= 0:
             return None
         return (now - self.first) / done * max(0, self.total - self.num_timesteps)
 
     def line(self, now: float) -> str:
-        """The progress line as it is now."""
+        """The progress line as it is now.
+
+        :param now: the time now (``time.perf_counter``).
+        """
         model = self.model
         parts = [f"{self.label} " if self.label else "", f"{self.num_timesteps:,}/{self.total:,} steps"]
         if model.ep_info_buffer:

@@ -31,23 +31,37 @@ def as_array(tensor: th.Tensor) -> np.ndarray:
 
 
 def sigmoid(x: np.ndarray) -> np.ndarray:
-    """The logistic function, through ``tanh`` (one ufunc call, no overflow for large ``|x|``)."""
+    """The logistic function, through ``tanh`` (one ufunc call, no overflow for large ``|x|``).
+
+    :param x: an array.
+    """
     return 0.5 + 0.5 * np.tanh(0.5 * x)
 
 
 def log_sigmoid(x: np.ndarray) -> np.ndarray:
-    """``log sigmoid(x)``, stable for large ``|x|``: ``min(x, 0) - log1p(exp(-|x|))``."""
+    """``log sigmoid(x)``, stable for large ``|x|``: ``min(x, 0) - log1p(exp(-|x|))``.
+
+    :param x: an array.
+    """
     return np.minimum(x, 0.0) - np.log1p(np.exp(-np.abs(x)))
 
 
 def log_softmax(logits: np.ndarray) -> np.ndarray:
-    """``log softmax`` over the last axis, shifted by the maximum as torch does."""
+    """``log softmax`` over the last axis, shifted by the maximum as torch does.
+
+    :param logits: ``(..., K)``.
+    """
     shifted = logits - logits.max(axis=-1, keepdims=True)
     return shifted - np.log(np.exp(shifted).sum(axis=-1, keepdims=True))
 
 
 def linear(x: np.ndarray, weight: np.ndarray, bias: np.ndarray | None) -> np.ndarray:
-    """``x W^T + b``, as ``torch.nn.functional.linear``."""
+    """``x W^T + b``, as ``torch.nn.functional.linear``.
+
+    :param x: ``(..., in)``.
+    :param weight: ``(out, in)``.
+    :param bias: ``(out,)``, or ``None``.
+    """
     out = x @ weight.T
     return out if bias is None else out + bias
 
@@ -104,7 +118,10 @@ class GruCell:
         self.size = self.weight_hh.shape[1]
 
     def input_part(self, x: np.ndarray) -> np.ndarray:
-        """``W_i x + b_i``, ``(..., 3 H)``."""
+        """``W_i x + b_i``, ``(..., 3 H)``.
+
+        :param x: ``(..., in)``.
+        """
         return linear(x, self.weight_ih, self.bias_ih)
 
     def forward(self, gi: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:

@@ -123,7 +123,11 @@ class GymnasiumVecEnv(VecEnv):
         self.vector_env.close()
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        """The batched environment's attribute, once per copy asked for (its copies have no objects of their own)."""
+        """The batched environment's attribute, once per copy asked for (its copies have no objects of their own).
+
+        :param attr_name: the attribute.
+        :param indices: the copies asked for.
+        """
         return [getattr(self.vector_env, attr_name)] * len(self._get_indices(indices))
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
@@ -136,7 +140,11 @@ class GymnasiumVecEnv(VecEnv):
         return [result] * len(self._get_indices(indices))
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        """A batched environment's copies are not gymnasium environments: none is wrapped."""
+        """A batched environment's copies are not gymnasium environments: none is wrapped.
+
+        :param wrapper_class: a gymnasium wrapper.
+        :param indices: the copies asked for.
+        """
         return [False] * len(self._get_indices(indices))
 
     def get_images(self) -> Sequence[np.ndarray | None]:
