@@ -1,4 +1,5 @@
 import warnings
+from typing import Any
 
 import pytest
 import torch as th
@@ -7,7 +8,38 @@ import torch as th
 th.set_num_threads(1)
 warnings.filterwarnings("ignore", message=".*is out of date.*")
 
+# The BONN policy configurations that the invariant and update tests run over, as
+# (policy alias, policy_kwargs): every implementation of the rollout step and the update is one
+# more line here (e.g. a faster path selected by a policy keyword), and every such test runs on it.
+BONN_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "gru": ("BonnPolicy", {}),
+    "linear": ("BonnPolicy", {"option_model": "linear"}),
+    "raw-y": ("BonnPolicy", {"n_y": None}),
+    "dbonn": ("DiscreteBonnPolicy", {"n_options": 4}),
+    "coin": ("BonnPolicy", {"gate": "coin", "gate_rate": 0.3}),
+    "periodic": ("BonnPolicy", {"gate": "periodic", "gate_rate": 0.3}),
+}
+# The same for R-PG's policy.
+RPG_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "gru": ("GruPolicy", {}),
+}
+
 
 @pytest.fixture(autouse=True)
 def _seed_torch() -> None:
     th.manual_seed(0)
+
+
+@pytest.fixture(params=list(BONN_CONFIGS), ids=list(BONN_CONFIGS))
+def bonn_config(request: pytest.FixtureRequest) -> tuple[str, dict[str, Any]]:
+    """A BONN policy configuration: (policy alias, policy_kwargs)."""
+    policy, kwargs = BONN_CONFIGS[request.param]
+    return policy, dict(kwargs)
+
+
+@pytest.fixture(params=[f"bonn-{k}" for k in BONN_CONFIGS] + [f"rpg-{k}" for k in RPG_CONFIGS])
+def any_config(request: pytest.FixtureRequest) -> tuple[str, str, dict[str, Any]]:
+    """Any policy configuration: (algorithm "bonn" or "rpg", policy alias, policy_kwargs)."""
+    algo, key = request.param.split("-", 1)
+    policy, kwargs = (BONN_CONFIGS if algo == "bonn" else RPG_CONFIGS)[key]
+    return algo, policy, dict(kwargs)

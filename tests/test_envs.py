@@ -273,3 +273,176 @@ def test_rooms_per_side_reads_the_registered_k_and_refuses_other_environments() 
     for env_id in ("OracleMaze-v0", "CartPole-v1"):
         with pytest.raises(ValueError, match="not a rooms environment"):
             rooms_per_side(env_id)
+
+
+# ---------------------------------------------------------------- literal, hand-drawn facts
+# The 2 x 2 rooms, rows and columns 0-9: the walls between the rooms run between rows 4 | 5 and
+# columns 4 | 5, with one door in each, at the wall's midpoint (row or column 2 or 7).
+ROOMS_2X2_DOORS = {  # the only moves across an internal wall, both ways
+    ((2, 4), RIGHT): (2, 5),
+    ((2, 5), LEFT): (2, 4),
+    ((7, 4), RIGHT): (7, 5),
+    ((7, 5), LEFT): (7, 4),
+    ((4, 2), DOWN): (5, 2),
+    ((5, 2), UP): (4, 2),
+    ((4, 7), DOWN): (5, 7),
+    ((5, 7), UP): (4, 7),
+}
+
+
+def test_rooms_walls_and_doors_by_cell_coordinates() -> None:
+    env = RoomsEnv(k=2)
+    # The vertical wall between columns 4 and 5: blocked on every row but the doors' 2 and 7.
+    for row in range(10):
+        for cell, action, other in (((row, 4), RIGHT, (row, 5)), ((row, 5), LEFT, (row, 4))):
+            expected = other if row in (2, 7) else cell
+            assert env.move(cell, action) == expected, (cell, action)
+    # The horizontal wall between rows 4 and 5: blocked on every column but 2 and 7.
+    for col in range(10):
+        for cell, action, other in (((4, col), DOWN, (5, col)), ((5, col), UP, (4, col))):
+            expected = other if col in (2, 7) else cell
+            assert env.move(cell, action) == expected, (cell, action)
+    # Inside a room every move is free, at the outer walls every move out is blocked.
+    assert [env.move((1, 1), a) for a in range(4)] == [(0, 1), (2, 1), (1, 0), (1, 2)]
+    assert [env.move((6, 8), a) for a in range(4)] == [(5, 8), (7, 8), (6, 7), (6, 9)]
+    assert env.move((0, 3), UP) == (0, 3)
+    assert env.move((9, 9), DOWN) == (9, 9)
+    assert env.move((3, 0), LEFT) == (3, 0)
+    assert env.move((8, 9), RIGHT) == (8, 9)
+    # Every move from every cell, against the list of doors: 400 literal facts.
+    crossings = 0
+    for r in range(10):
+        for c in range(10):
+            for a, (dr, dc) in enumerate([(-1, 0), (1, 0), (0, -1), (0, 1)]):
+                target = (r + dr, c + dc)
+                outside = not (0 <= target[0] < 10 and 0 <= target[1] < 10)
+                crosses = not outside and ((target[0] >= 5) != (r >= 5) or (target[1] >= 5) != (c >= 5))
+                if outside:
+                    expected = (r, c)
+                elif crosses:
+                    expected = ROOMS_2X2_DOORS.get(((r, c), a), (r, c))
+                    crossings += ((r, c), a) in ROOMS_2X2_DOORS
+                else:
+                    expected = target
+                assert env.move((r, c), a) == expected, ((r, c), a)
+                # ...and the step takes the same way.
+                env.reset(seed=0)
+                env.cell, env.goal = (r, c), (0, 0) if (r, c) != (0, 0) else (9, 9)
+                env.step(a)
+                assert env.cell == expected
+    assert crossings == 8
+
+
+def test_rooms_doors_observation_by_room() -> None:
+    # 3 x 3 rooms: (up, down, left, right) doors of each room, drawn by hand.
+    env = RoomsEnv(k=3)
+    doors = {(0, 0): [0, 1, 0, 1], (0, 1): [0, 1, 1, 1], (0, 2): [0, 1, 1, 0],
+             (1, 0): [1, 1, 0, 1], (1, 1): [1, 1, 1, 1], (1, 2): [1, 1, 1, 0],
+             (2, 0): [1, 0, 0, 1], (2, 1): [1, 0, 1, 1], (2, 2): [1, 0, 1, 0]}  # fmt: skip
+    for (i, j), expected in doors.items():
+        env.reset(seed=0)
+        env.cell = (5 * i + 1, 5 * j + 3)
+        np.testing.assert_array_equal(env._obs()["doors"], expected)
+        assert env._obs()["position"].tolist() == [int(k == 8) for k in range(25)]  # row 1, column 3 of the room
+
+
+def test_rooms_time_limit_at_exactly_300_steps() -> None:
+    env = gym.make("Rooms2x2-v0")
+    env.reset(seed=0)
+    env.unwrapped.goal = (9, 9)
+    for step in range(1, 301):
+        _, reward, terminated, truncated, _ = env.step(UP)  # into the outer wall: never the goal
+        assert (reward, terminated) == (-1.0, False)
+        assert truncated == (step == 300), step
+
+
+# A maze of 3 x 3 rooms drawn by hand (a perfect maze: 9 rooms, 8 passages, 17 free cells),
+# with junctions at (3, 1) (3 ways) and (3, 3) (4 ways).
+HAND_MAZE = """
+#######
+#.#...#
+#.#.###
+#.....#
+#.#.#.#
+#.#.#.#
+#######
+"""
+HAND_WALLS = np.array([[ch == "#" for ch in line] for line in HAND_MAZE.strip().splitlines()])
+# The distance of each free cell to the goal (1, 5), counted by hand along the corridors.
+HAND_DISTANCES = {
+    (1, 5): 0, (1, 4): 1, (1, 3): 2, (2, 3): 3, (3, 3): 4, (3, 2): 5, (3, 4): 5, (4, 3): 5,
+    (3, 1): 6, (3, 5): 6, (5, 3): 6, (2, 1): 7, (4, 1): 7, (4, 5): 7, (1, 1): 8, (5, 1): 8, (5, 5): 8,
+}  # fmt: skip
+
+
+def hand_maze_env(monkeypatch: pytest.MonkeyPatch, start: tuple[int, int], epsilon: float = 0.0) -> OracleMazeEnv:
+    """The oracle maze on the hand-drawn map, reset to an episode from ``start`` to the goal (1, 5)."""
+    import sb3_bonn_envs.maze as maze
+
+    monkeypatch.setattr(maze, "generate_maze", lambda size, rng: HAND_WALLS.copy())
+    env = OracleMazeEnv(size=3, epsilon=epsilon)
+    for seed in range(5000):  # the episode whose start and goal the generator drew are these
+        _, info = env.reset(seed=seed)
+        if (info["cell"], info["goal"]) == (start, (1, 5)):
+            return env
+    raise AssertionError("no seed gives this start and goal")
+
+
+def test_the_hand_drawn_maze_is_what_the_environment_reads(monkeypatch: pytest.MonkeyPatch) -> None:
+    env = hand_maze_env(monkeypatch, (5, 1))
+    assert int((~env.walls).sum()) == 17 == len(HAND_DISTANCES)
+    assert {tuple(c) for c in np.argwhere(~env.walls)} == set(HAND_DISTANCES)
+    assert [env.is_junction(c) for c in ((3, 1), (3, 3), (3, 5), (2, 3), (5, 1))] == [True, True, False, False, False]
+    # The surroundings of the start (5, 1): walls all around but above.
+    obs = env._obs()
+    assert obs["surroundings"][:9].tolist() == [1, 0, 1, 1, 0, 1, 1, 1, 1]
+    assert obs["surroundings"][9:].tolist() == [0] * 9  # the goal is far
+
+
+def test_the_instruction_follows_the_known_shortest_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    # From (5, 1) to (1, 5): up 2, right 2 through the junction (3, 3), up 2, right 2.
+    env = hand_maze_env(monkeypatch, (5, 1))
+    path = [UP, UP, RIGHT, RIGHT, UP, UP, RIGHT, RIGHT]
+    obs = env._obs()
+    for step, expected in enumerate(path, start=1):
+        assert int(np.argmax(obs["instruction"])) == expected
+        obs, reward, terminated, truncated, info = env.step(expected)
+        assert terminated == (step == len(path))
+    assert (reward, truncated, info["cell"]) == (20.0, False, (1, 5))
+    assert obs["instruction"].sum() == 0  # no instruction at the goal
+
+
+def test_the_instruction_under_noise_leads_one_step_closer(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Pushed about by the action noise, the agent is always told the move that brings it one cell
+    # closer to the goal by the hand-counted distances, and the instructions bring it there.
+    env = hand_maze_env(monkeypatch, (5, 5), epsilon=0.5)
+    obs, cell, replaced, steps = env._obs(), (5, 5), 0, 0
+    terminated = False
+    while not terminated:
+        action = int(np.argmax(obs["instruction"]))
+        dr, dc = MOVES[action]
+        assert HAND_DISTANCES[(cell[0] + int(dr), cell[1] + int(dc))] == HAND_DISTANCES[cell] - 1
+        obs, _, terminated, truncated, info = env.step(action)
+        cell, steps = info["cell"], steps + 1
+        replaced += info["action_replaced"]
+        assert not truncated
+    assert cell == (1, 5)
+    assert replaced > 0
+    assert steps > HAND_DISTANCES[(5, 5)]
+
+
+def test_the_maze_time_limit_at_exactly_its_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert OracleMazeEnv(size=5).max_steps == 196  # 4 x (25 rooms + 24 passages)
+    assert OracleMazeEnv(size=3).max_steps == 68
+    env = hand_maze_env(monkeypatch, (5, 1))
+    env.max_steps = 5
+    for step in range(1, 6):
+        _, _, terminated, truncated, _ = env.step(DOWN)  # into the wall below the start
+        assert not terminated
+        assert truncated == (step == 5), step
+    # Reaching the goal on the last allowed step terminates, it does not truncate.
+    env = hand_maze_env(monkeypatch, (5, 1))
+    env.max_steps = 8
+    for action in [UP, UP, RIGHT, RIGHT, UP, UP, RIGHT, RIGHT]:
+        _, _, terminated, truncated, _ = env.step(action)
+    assert (terminated, truncated) == (True, False)
