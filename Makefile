@@ -8,7 +8,7 @@ TORCH := torch==2.13.0
 TORCH_INDEX ?=
 STAMP := $(VENV)/.installed
 
-.PHONY: install test demo lint bench-speed bench-cartpole clean
+.PHONY: install test demo lint bench-speed bench-cartpole mutation clean
 
 install: $(STAMP)
 
@@ -36,5 +36,16 @@ bench-speed: install
 bench-cartpole: install
 	$(PY) benchmarks/cartpole.py --seeds 5 --workers 2
 
+# Mutation testing of the core modules with the fast tests (hours on 2 cores; not in CI). mutmut
+# works on a copy (.mutation/) where envs/ is under its import name; `MUTANTS=name ...` runs a subset.
+MUTATION_CHILDREN ?= 2
+mutation: install
+	$(PY) -m pip install --quiet -e ".[mutation]"
+	rm -rf .mutation && mkdir .mutation
+	cp -r sb3_bonn tests setup.cfg pyproject.toml .mutation/
+	cp -r envs .mutation/sb3_bonn_envs
+	cd .mutation && nice -n 19 ../$(VENV)/bin/mutmut run --max-children $(MUTATION_CHILDREN) $(MUTANTS)
+	cd .mutation && ../$(VENV)/bin/mutmut export-cicd-stats && ../$(VENV)/bin/mutmut results --all true > results.txt
+
 clean:
-	rm -rf $(VENV) *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) .mutation *.egg-info .pytest_cache .ruff_cache
