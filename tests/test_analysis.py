@@ -25,6 +25,20 @@ from sb3_bonn_envs.rooms import map_cell
 RIGHT, DOWN = 3, 1
 
 
+def assert_drawn(png: Path) -> None:
+    """The file is a PNG with a figure drawn on it: many colours, not a blank canvas."""
+    from matplotlib.image import imread
+
+    image = imread(png)
+    assert image.ndim == 3
+    assert image.shape[0] >= 100
+    assert image.shape[1] >= 100
+    colours = np.unique(image.reshape(-1, image.shape[2]).round(2), axis=0)
+    assert len(colours) > 10
+    background = (image[..., :3] > 0.99).all(-1).mean()
+    assert background < 0.95  # something covers at least 5% of the canvas
+
+
 def scripted_rooms_episode(actions: list[int], acquire) -> Episode:
     """Play ``actions`` in the 2 x 2 rooms; ``acquire(t, room_changed)`` says where y is acquired."""
     env = RoomsEnv(k=2)
@@ -148,7 +162,7 @@ def test_trajectory_figure_marks_every_acquisition(tmp_path: Path) -> None:
     assert all(s.option is not None for e in episodes for s in e.steps if s.acquired)
     drawn = plot_trajectories(episodes, rooms_walls(2), tmp_path / "t.png", "test", to_map=map_cell)
     assert drawn["marked_points"] == acquisitions
-    assert (tmp_path / "t.png").stat().st_size > 0
+    assert_drawn(tmp_path / "t.png")
     walls = rooms_walls(2)
     assert not walls[map_cell((0, 0))]
     assert not walls[map_cell((9, 9))]
@@ -166,7 +180,7 @@ def test_analyze_command_writes_figure_and_numbers(tmp_path: Path, capsys: pytes
     again = record_episodes(BONN.load(path), "Rooms2x2-v0", n_episodes=3, seed=0)
     assert numbers["acquisitions"] == sum(s.acquired for e in again for s in e.steps)
     assert numbers["figure"] == {"episodes": 2, "marked_points": sum(s.acquired for e in again[:2] for s in e.steps)}
-    assert (tmp_path / "trajectories.png").exists()
+    assert_drawn(tmp_path / "trajectories.png")
     capsys.readouterr()
     with pytest.raises(SystemExit):  # refused before any episode is recorded or any file written
         main(["analyze", "trajectories", str(path), "--env", "OracleMaze-v0", "--out", str(tmp_path / "maze")])
@@ -198,7 +212,7 @@ def test_analyze_maze_writes_its_figure_and_numbers(tmp_path: Path) -> None:
     # One maze drawn (each episode has its own), with its requests marked.
     assert numbers["figure"] == {"episodes": 1, "marked_points": sum(s.acquired for s in again[0].steps)}
     assert numbers["success_rate"] == np.mean([e.success for e in again])
-    assert (tmp_path / "maze.png").stat().st_size > 0
+    assert_drawn(tmp_path / "maze.png")
 
 
 def test_knn_accuracy_by_hand() -> None:

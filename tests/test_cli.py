@@ -212,7 +212,9 @@ def test_tuning_script_takes_indices_and_settings(tmp_path: Path) -> None:
     assert steps == list(range(100, 100 * len(steps) + 1, 100))
     assert len(steps) >= 3
     assert " on 3 episodes: " in out
-    assert json.loads(out.split("EVAL after", 1)[1].split(": ", 1)[1])["length_mean"] > 0
+    evaluation = json.loads(out.split("EVAL after", 1)[1].split(": ", 1)[1])
+    # CartPole's task reward is 1 a step, whatever was paid for acquisitions: reward = length.
+    assert evaluation["reward_mean"] == evaluation["length_mean"] >= 8
     saved = BONN.load(tmp_path / "m.zip")
     assert (saved.gamma, saved.n_episodes) == (0.9, 3)
     assert saved.low_level == [0, 2]  # indices, not the strings "0", "2"

@@ -1,6 +1,76 @@
 """Seeded learning tests: small budgets, thresholds that a broken update cannot clear."""
 
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+
 from sb3_bonn import BONN, RPG, evaluate
+
+DELAY, OFFSET = 10, 10.0
+
+
+class NowOrLater(gym.Env):
+    """
+    One choice at the first step: 1 now (action 0) or 2 after ``DELAY`` more steps (action 1), on
+    top of ``OFFSET`` at every step of an episode that always lasts ``DELAY + 1`` steps. The
+    observation is the one-hot of the step.
+
+    Discounted at 0.9 the reward now is worth more (1 > 2 * 0.9**10 = 0.70): an update that drops
+    the discount learns to wait. The offset dwarfs the difference (a return of about 69 against
+    gaps of 0.3): an update without a baseline, or with one that holds the episode's own return,
+    sees mostly noise at this budget.
+    """
+
+    observation_space = gym.spaces.Box(0.0, 1.0, (DELAY + 1,), dtype=np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def _obs(self) -> np.ndarray:
+        obs = np.zeros(DELAY + 1, dtype=np.float32)
+        obs[min(self.t, DELAY)] = 1.0
+        return obs
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.t, self.choice = 0, 0
+        return self._obs(), {}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self.t == 0:
+            self.choice = int(action)
+        now = self.choice == 0 and self.t == 0
+        later = self.choice == 1 and self.t == DELAY
+        reward = OFFSET + (1.0 if now else 0.0) + (2.0 if later else 0.0)
+        self.t += 1
+        return self._obs(), reward, self.t == DELAY + 1, False, {}
+
+
+def test_now_or_later_pays_what_its_docstring_says() -> None:
+    env = NowOrLater()
+    for action, rewards in ((0, [11.0] + [10.0] * DELAY), (1, [10.0] * DELAY + [12.0])):
+        env.reset(seed=0)
+        got = [env.step(action if t == 0 else 0)[1] for t in range(DELAY + 1)]
+        assert got == rewards
+        assert env.t == DELAY + 1
+    discounted = [sum(0.9**t * r for t, r in enumerate(rs)) for rs in ([1.0], [0.0] * DELAY + [2.0])]
+    assert discounted[0] > discounted[1] > 0.69
+
+
+def p_now(model: RPG) -> float:
+    """The trained policy's probability of taking the reward now, at the first step."""
+    obs = th.zeros(1, 1, DELAY + 1)
+    obs[0, 0, 0] = 1.0
+    with th.no_grad():
+        return float(model.policy.evaluate_episodes(obs, th.zeros(1, 1, 1, dtype=th.long)).log_prob.exp())
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rpg_learns_the_discounted_choice_through_a_large_offset(seed: int) -> None:
+    model = RPG("GruPolicy", NowOrLater, n_envs=8, n_episodes=16, seed=seed, learning_rate=0.02, gamma=0.9)
+    model.learn(20_000)
+    assert p_now(model) >= 0.9  # starts near 0.5
 
 
 def test_rpg_learns_cartpole() -> None:

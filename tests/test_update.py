@@ -300,3 +300,28 @@ def test_the_dbonn_index_term_counts_only_on_acquisitions() -> None:
             grads = th.autograd.grad(total, score_params, retain_graph=True, allow_unused=True)
             nonzero = sum(0 if g is None else int(th.count_nonzero(g)) for g in grads)
             assert (nonzero == 0) == zero, f"{field}: the index scores {'count' if zero else 'do not count'} off acquisitions"
+
+
+def test_the_moving_average_by_hand_at_its_edges() -> None:
+    from sb3_bonn.common.baselines import MovingAverageBaseline
+
+    assert MovingAverageBaseline().rate == 0.5  # the default, as the algorithm's baseline_rate
+    assert MovingAverageBaseline(1.0).rate == 1.0  # a rate of 1 keeps only the newest batch
+    for rate in (0.0, -0.5, 1.5):
+        with pytest.raises(ValueError, match="rate must be in"):
+            MovingAverageBaseline(rate)
+    baseline = MovingAverageBaseline(rate=0.5)
+    # A batch padded beyond every episode: step 2 is reached by none, so it is neither set nor seen.
+    baseline.update(np.array([[4.0, 2.0], [1.0, 3.0], [9.0, 9.0]]), np.array([[True, True], [True, True], [False, False]]))
+    np.testing.assert_array_equal(baseline(4), [3.0, 2.0, 0.0, 0.0])
+    np.testing.assert_array_equal(baseline.seen, [True, True, False])
+    # A batch that reaches step 0 only blends it, and keeps step 1 as it was, still seen.
+    baseline.update(np.array([[5.0], [7.0]]), np.array([[True], [False]]))
+    np.testing.assert_array_equal(baseline(3), [4.0, 2.0, 0.0])
+    np.testing.assert_array_equal(baseline.seen, [True, True, False])
+    # Step 2 first reached now: it starts at its mean; steps 0 and 1 blend (step 1 was seen).
+    baseline.update(np.array([[6.0], [4.0], [8.0]]), np.array([[True], [True], [True]]))
+    np.testing.assert_array_equal(baseline(3), [5.0, 3.0, 8.0])
+    np.testing.assert_array_equal(baseline.seen, [True, True, True])
+    baseline.update(np.zeros((4, 1)), np.ones((4, 1), dtype=bool))
+    assert baseline.values.shape == (4,)  # grown to the longest horizon, no further
