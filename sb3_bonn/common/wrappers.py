@@ -38,13 +38,177 @@ def _flat_bounds(space: spaces.Space) -> tuple[np.ndarray, np.ndarray]:
 
 def _flattener(space: spaces.Space) -> Callable[[Any], Any] | None:
     """
-    A fast function doing what :func:`gymnasium.spaces.flatten` does for ``space``, or ``None``
-    where a value of ``space`` is flat already (a 1-D ``Box`` or ``MultiBinary``): the wrapper
-    then takes it as it is, which saves a call per key and step on the rooms.
+    A function doing what :func:`gymnasium.spaces.flatten` does for ``space``, on one value or on
+    a batch of them (leading axes kept), or ``None`` where a value is flat already (a 1-D ``Box``
+    or ``MultiBinary``): the split then takes it as it is, which saves a call per key and step.
+
+    :raises TypeError: for a space that has no flat form here (nested, text, graphs, ...).
     """
     if isinstance(space, (spaces.Box, spaces.MultiBinary)):
-        return None if len(space.shape) == 1 else np.ravel
-    return lambda value: spaces.flatten(space, value)
+        if len(space.shape) == 1:
+            return None
+        n_axes = len(space.shape)
+        return lambda value: np.reshape(value, (*np.shape(value)[: np.ndim(value) - n_axes], -1))
+    if isinstance(space, spaces.Discrete):
+        eye, start = np.eye(int(space.n), dtype=np.float32), int(space.start)
+        return lambda value: eye[np.asarray(value) - start]
+    if isinstance(space, spaces.MultiDiscrete) and space.nvec.ndim == 1:
+        eyes, starts = [np.eye(int(n), dtype=np.float32) for n in space.nvec], space.start
+        return lambda value: np.concatenate(
+            [eye[np.asarray(value)[..., i] - starts[i]] for i, eye in enumerate(eyes)], axis=-1
+        )
+    raise TypeError(f"a {type(space).__name__} observation cannot be flattened into x or y")
+
+
+class ObservationSplit:
+    """
+    How an environment's observation is cut into ``{"x", "y"}``, ``x`` ending with the one-hot of
+    the previous action: one home for :class:`AcquisitionWrapper` (one observation) and
+    :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` (a batch of them).
+
+    :param space: the environment's observation space, a ``Box`` (or another flat space) or a flat ``Dict``.
+    :param low_level: what goes to ``x`` (see :class:`AcquisitionWrapper`).
+    :param n_actions: the number of actions, whose one-hot ends ``x``.
+    :param max_acquisitions: a hard budget of acquisitions per episode (``None``: none). With one,
+        ``x`` carries the fraction of the budget left before the action's one-hot, and the key
+        ``"can_acquire"`` (1 while the budget lasts, 0 once it is spent) tells the policy which
+        choices it has.
+    """
+
+    def __init__(self, space: spaces.Space, low_level: LowLevel, n_actions: int, max_acquisitions: int | None = None) -> None:
+        low_level = as_low_level(low_level)
+        self.max_acquisitions = check_budget(max_acquisitions)
+        self.keyed = isinstance(space, spaces.Dict)
+        if self.keyed:
+            assert isinstance(space, spaces.Dict)
+            for key, sub in space.spaces.items():
+                if isinstance(sub, (spaces.Dict, spaces.Tuple)):
+                    raise ValueError(f"nested observation spaces are not supported: key {key!r} is a {type(sub).__name__}")
+            keys = list(space.spaces)
+            if low_level is None:
+                x_keys: list[str] = []
+            else:
+                x_keys = list(low_level)
+                missing = [k for k in x_keys if k not in space.spaces]
+                if missing:
+                    raise KeyError(f"low_level keys {missing} are not in the observation space (keys: {keys})")
+                if len(set(x_keys)) != len(x_keys):
+                    raise ValueError(f"low_level has repeated keys: {x_keys}")
+            y_keys = [k for k in keys if k not in x_keys]
+            if not y_keys:
+                raise ValueError("low_level takes every key: nothing is left for the high-level observation y")
+            self.x_parts = [(k, self._key_flattener(k, space.spaces[k])) for k in x_keys]
+            self.y_parts = [(k, self._key_flattener(k, space.spaces[k])) for k in y_keys]
+
+            def bounds(ks: list[str]) -> tuple[np.ndarray, np.ndarray]:
+                parts = [_flat_bounds(space.spaces[k]) for k in ks]
+                empty = np.zeros(0, np.float32)
+                return (
+                    np.concatenate([p[0] for p in parts]) if parts else empty,
+                    np.concatenate([p[1] for p in parts]) if parts else empty,
+                )
+
+            (x_low, x_high), (y_low, y_high) = bounds(x_keys), bounds(y_keys)
+        elif isinstance(space, (spaces.Box, spaces.Discrete, spaces.MultiBinary, spaces.MultiDiscrete)):
+            low, high = _flat_bounds(space)
+            size = low.shape[0]
+            if low_level is None:
+                x_idx = np.zeros(0, dtype=np.int64)
+            else:
+                if any(isinstance(i, str) for i in low_level):
+                    raise TypeError(f"low_level for a {type(space).__name__} observation must be indices, got {low_level}")
+                x_idx = np.asarray(list(low_level), dtype=np.int64)
+                bad = [int(i) for i in x_idx if not -size <= i < size]
+                if bad:
+                    raise IndexError(f"low_level indices {bad} are out of range for an observation of size {size}")
+                x_idx = x_idx % size
+                if len(set(x_idx.tolist())) != len(x_idx):
+                    raise ValueError(f"low_level has repeated indices: {list(low_level)}")
+            y_idx = np.setdiff1d(np.arange(size), x_idx)
+            if y_idx.size == 0:
+                raise ValueError("low_level takes every index: nothing is left for the high-level observation y")
+            self.x_index, self.y_index = x_idx, y_idx
+            self.flatten = _flattener(space)
+            x_low, x_high, y_low, y_high = low[x_idx], high[x_idx], low[y_idx], high[y_idx]
+        else:
+            raise TypeError(f"unsupported observation space {space}: use a Box or a flat Dict")
+        extra = n_actions + (self.max_acquisitions is not None)
+        parts = {
+            "x": spaces.Box(
+                np.concatenate([x_low, np.zeros(extra, np.float32)]),
+                np.concatenate([x_high, np.ones(extra, np.float32)]),
+                dtype=np.float32,
+            ),
+            "y": spaces.Box(y_low, y_high, dtype=np.float32),
+        }
+        if self.max_acquisitions is not None:
+            parts["can_acquire"] = spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
+        self.observation_space = spaces.Dict(parts)
+
+    @staticmethod
+    def _key_flattener(key: str, space: spaces.Space) -> Callable[[Any], Any] | None:
+        try:
+            return _flattener(space)
+        except TypeError as error:
+            raise TypeError(f"the observation's key {key!r}: {error}") from None
+
+    def __call__(self, obs: Any, prev_action: np.ndarray, used: Any = 0) -> dict[str, np.ndarray]:
+        """
+        ``{"x": [x part, prev_action], "y": y part}`` of one observation, or of a batch (then
+        ``prev_action`` is ``(n, n_actions)``); with a budget, ``x`` holds the fraction of it left
+        before ``prev_action``, and ``"can_acquire"`` is there.
+
+        :param obs: the environment's observation(s).
+        :param prev_action: the one-hot of the previous action(s), zeros at an episode's start.
+        :param used: the acquisitions made so far in the episode(s) (with a budget).
+        """
+        tail = [prev_action]
+        if self.max_acquisitions is not None:
+            left = np.asarray(self.max_acquisitions - np.asarray(used), dtype=np.float32)[..., None]
+            tail = [left / max(self.max_acquisitions, 1), prev_action]
+        if self.keyed:
+            x_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.x_parts]
+            y_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.y_parts]
+            x = np.concatenate([*x_parts, *tail], axis=-1, dtype=np.float32)
+            y = np.concatenate(y_parts, axis=-1, dtype=np.float32)
+        else:
+            flat = np.asarray(obs) if self.flatten is None else self.flatten(obs)
+            x = np.concatenate([flat[..., self.x_index], *tail], axis=-1, dtype=np.float32)
+            y = flat[..., self.y_index].astype(np.float32)
+        if self.max_acquisitions is None:
+            return {"x": x, "y": y}
+        return {"x": x, "y": y, "can_acquire": (left > 0).astype(np.float32)}
+
+    def check_acquisitions(self, sigma: np.ndarray, used: np.ndarray) -> None:
+        """
+        Refuse an acquisition asked for once the budget is spent (a policy that reads
+        ``"can_acquire"`` never asks).
+
+        :param sigma: the acquisition choices, one or a batch.
+        :param used: the acquisitions made so far in the episode(s).
+        """
+        if self.max_acquisitions is not None and np.any(
+            (np.asarray(sigma) == 1) & (np.asarray(used) >= self.max_acquisitions)
+        ):
+            raise ValueError(
+                f"an acquisition was asked for after the episode's budget of {self.max_acquisitions} was spent: "
+                "the observation's 'can_acquire' is 0 there"
+            )
+
+
+def check_budget(max_acquisitions: Any) -> int | None:
+    """
+    ``max_acquisitions`` as an int (or ``None``), or a ``ValueError`` naming what is wrong.
+
+    :param max_acquisitions: a hard budget of acquisitions per episode, an integer >= 0.
+    """
+    if max_acquisitions is None:
+        return None
+    if isinstance(max_acquisitions, bool) or not isinstance(max_acquisitions, (int, np.integer)) or max_acquisitions < 0:
+        raise ValueError(
+            f"max_acquisitions is a number of acquisitions per episode, an integer >= 0; got {max_acquisitions!r}"
+        )
+    return int(max_acquisitions)
 
 
 def check_cost(acquisition_cost: Any) -> float:
@@ -82,9 +246,15 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         previous action and ``y`` the whole observation. For a ``Box`` observation, a list of
         indices into the flattened observation; for a ``Dict`` observation, a list of keys. The
         rest of the observation is ``y``.
+    :param max_acquisitions: a hard budget: at most this many acquisitions an episode (``None``:
+        no budget, the paper's setting). ``x`` then carries the fraction of the budget left and
+        the observation a ``"can_acquire"`` key (see :class:`ObservationSplit`); an acquisition
+        asked for past the budget is an error. Not in the paper.
     """
 
-    def __init__(self, env: gym.Env, acquisition_cost: float, low_level: LowLevel = None) -> None:
+    def __init__(
+        self, env: gym.Env, acquisition_cost: float, low_level: LowLevel = None, max_acquisitions: int | None = None
+    ) -> None:
         if not isinstance(env.action_space, spaces.Discrete):
             raise TypeError(
                 f"AcquisitionWrapper needs a Discrete action space, got {env.action_space}: "
@@ -92,112 +262,32 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
             )
         acquisition_cost = check_cost(acquisition_cost)
         low_level = as_low_level(low_level)
-        self._x_select, self._y_select, x_low, x_high, y_low, y_high = self._split(env.observation_space, low_level)
+        self.split = ObservationSplit(env.observation_space, low_level, int(env.action_space.n), max_acquisitions)
+        self.max_acquisitions = self.split.max_acquisitions
+        self._used = 0
         # Recorded so that gymnasium can rebuild the wrapped environment from its spec.
-        gym.utils.RecordConstructorArgs.__init__(self, acquisition_cost=acquisition_cost, low_level=low_level)
+        gym.utils.RecordConstructorArgs.__init__(
+            self, acquisition_cost=acquisition_cost, low_level=low_level, max_acquisitions=max_acquisitions
+        )
         gym.Wrapper.__init__(self, env)
         self.acquisition_cost = acquisition_cost
         self.low_level = low_level
         self.n_actions = int(env.action_space.n)
         self._action_start = int(env.action_space.start)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
-        # Resolved once: the observation space's type and each part's flattening, looked up per step otherwise.
-        base = env.observation_space
-        self._keyed = isinstance(base, spaces.Dict)
-        if self._keyed:
-            flatten = {k: _flattener(sub) for k, sub in base.spaces.items()}
-            self._x_parts = [(k, flatten[k]) for k in self._x_select]
-            self._y_parts = [(k, flatten[k]) for k in self._y_select]
-        else:
-            self._flatten_base = _flattener(base)
-        self.observation_space = spaces.Dict(
-            {
-                "x": spaces.Box(
-                    np.concatenate([x_low, np.zeros(self.n_actions, np.float32)]),
-                    np.concatenate([x_high, np.ones(self.n_actions, np.float32)]),
-                    dtype=np.float32,
-                ),
-                "y": spaces.Box(y_low, y_high, dtype=np.float32),
-            }
-        )
+        self.observation_space = self.split.observation_space
         self.action_space = spaces.MultiDiscrete([2, self.n_actions])
-
-    @staticmethod
-    def _split(space: spaces.Space, low_level: LowLevel) -> tuple[Any, Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """
-        Validate ``low_level`` against ``space`` and return how to cut an observation into x and y.
-
-        :return: the selectors of x and y (index arrays for a ``Box``, key lists for a ``Dict``)
-            and the flat bounds of each part.
-        """
-        if isinstance(space, spaces.Dict):
-            for key, sub in space.spaces.items():
-                if isinstance(sub, (spaces.Dict, spaces.Tuple)):
-                    raise ValueError(f"nested observation spaces are not supported: key {key!r} is a {type(sub).__name__}")
-            keys = list(space.spaces)
-            if low_level is None:
-                x_keys: list[str] = []
-            else:
-                x_keys = list(low_level)
-                missing = [k for k in x_keys if k not in space.spaces]
-                if missing:
-                    raise KeyError(f"low_level keys {missing} are not in the observation space (keys: {keys})")
-                if len(set(x_keys)) != len(x_keys):
-                    raise ValueError(f"low_level has repeated keys: {x_keys}")
-            y_keys = [k for k in keys if k not in x_keys]
-            if not y_keys:
-                raise ValueError("low_level takes every key: nothing is left for the high-level observation y")
-
-            def bounds(ks: list[str]) -> tuple[np.ndarray, np.ndarray]:
-                parts = [_flat_bounds(space.spaces[k]) for k in ks]
-                empty = np.zeros(0, np.float32)
-                return (
-                    np.concatenate([p[0] for p in parts]) if parts else empty,
-                    np.concatenate([p[1] for p in parts]) if parts else empty,
-                )
-
-            return (x_keys, y_keys, *bounds(x_keys), *bounds(y_keys))
-
-        if isinstance(space, (spaces.Box, spaces.Discrete, spaces.MultiBinary, spaces.MultiDiscrete)):
-            low, high = _flat_bounds(space)
-            size = low.shape[0]
-            if low_level is None:
-                x_idx = np.zeros(0, dtype=np.int64)
-            else:
-                if any(isinstance(i, str) for i in low_level):
-                    raise TypeError(f"low_level for a {type(space).__name__} observation must be indices, got {low_level}")
-                x_idx = np.asarray(list(low_level), dtype=np.int64)
-                bad = [int(i) for i in x_idx if not -size <= i < size]
-                if bad:
-                    raise IndexError(f"low_level indices {bad} are out of range for an observation of size {size}")
-                x_idx = x_idx % size
-                if len(set(x_idx.tolist())) != len(x_idx):
-                    raise ValueError(f"low_level has repeated indices: {list(low_level)}")
-            y_idx = np.setdiff1d(np.arange(size), x_idx)
-            if y_idx.size == 0:
-                raise ValueError("low_level takes every index: nothing is left for the high-level observation y")
-            return (x_idx, y_idx, low[x_idx], high[x_idx], low[y_idx], high[y_idx])
-
-        raise TypeError(f"unsupported observation space {space}: use a Box or a flat Dict")
 
     def _observation(self, obs: Any) -> dict[str, np.ndarray]:
         """Cut a base observation into ``{"x": ..., "y": ...}``; ``x`` ends with the previous action."""
-        if self._keyed:
-            x_parts = [obs[k] if f is None else f(obs[k]) for k, f in self._x_parts]
-            y_parts = [obs[k] if f is None else f(obs[k]) for k, f in self._y_parts]
-            x = np.concatenate([*x_parts, self._prev_action], dtype=np.float32)
-            y = np.concatenate(y_parts, dtype=np.float32)
-        else:
-            flat = np.asarray(obs) if self._flatten_base is None else self._flatten_base(obs)
-            x = np.concatenate([flat[self._x_select], self._prev_action], dtype=np.float32)
-            y = flat[self._y_select].astype(np.float32)
-        return {"x": x, "y": y}
+        return self.split(obs, self._prev_action, self._used)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
+        self._used = 0
         return self._observation(obs), info
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
@@ -205,6 +295,8 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         if sigma not in (0, 1) or not 0 <= a < self.n_actions:
             # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
             raise ValueError(f"the action must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {action}")
+        self.split.check_acquisitions(sigma, self._used)
+        self._used += sigma
         obs, reward, terminated, truncated, info = self.env.step(a + self._action_start)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
         self._prev_action[a] = 1.0
