@@ -8,10 +8,15 @@ import torch as th
 th.set_num_threads(1)
 warnings.filterwarnings("ignore", message=".*is out of date.*")
 
-# The BONN policy configurations that the invariant and update tests run over, as
-# (policy alias, policy_kwargs): every implementation of the rollout step and the update is one
-# more line here (e.g. a faster path selected by a policy keyword), and every such test runs on it.
-BONN_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
+# The policy configurations that the invariant and update tests run over, as (policy alias,
+# policy_kwargs), each on every implementation of the rollout step and the update in IMPLEMENTATIONS:
+# the fast path (numpy rollout step, hand-written BPTT) and the torch reference. A further
+# implementation is one more line there, and every such test runs on it.
+IMPLEMENTATIONS: dict[str, dict[str, Any]] = {
+    "fast": {"fast": True},
+    "reference": {"fast": False},
+}
+_BONN: dict[str, tuple[str, dict[str, Any]]] = {
     "gru": ("BonnPolicy", {}),
     "linear": ("BonnPolicy", {"option_model": "linear"}),
     "raw-y": ("BonnPolicy", {"n_y": None}),
@@ -19,10 +24,21 @@ BONN_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     "coin": ("BonnPolicy", {"gate": "coin", "gate_rate": 0.3}),
     "periodic": ("BonnPolicy", {"gate": "periodic", "gate_rate": 0.3}),
 }
-# The same for R-PG's policy.
-RPG_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
+_RPG: dict[str, tuple[str, dict[str, Any]]] = {
     "gru": ("GruPolicy", {}),
 }
+
+
+def _with_implementations(configs: dict[str, tuple[str, dict[str, Any]]]) -> dict[str, tuple[str, dict[str, Any]]]:
+    return {
+        f"{name}-{impl}": (policy, {**kwargs, **flags})
+        for name, (policy, kwargs) in configs.items()
+        for impl, flags in IMPLEMENTATIONS.items()
+    }
+
+
+BONN_CONFIGS = _with_implementations(_BONN)
+RPG_CONFIGS = _with_implementations(_RPG)
 
 
 @pytest.fixture(autouse=True)

@@ -5,6 +5,7 @@ it. On every such step the gradient of every output with respect to ``y_t`` is e
 no rollout step. Run over every BONN policy configuration (``BONN_CONFIGS`` in conftest.py).
 """
 
+import copy
 from typing import Any
 
 import numpy as np
@@ -129,31 +130,36 @@ def test_noise_in_unacquired_y_changes_no_update(bonn_config) -> None:
     assert models[0].logger.name_to_value["train/loss"] == models[1].logger.name_to_value["train/loss"]
 
 
+def stepper_state(stepper: Any) -> list[np.ndarray]:
+    state = stepper.state_np if hasattr(stepper, "state_np") else stepper.state
+    return [np.asarray(s).copy() for s in state]
+
+
 def test_noise_in_unacquired_y_changes_no_rollout_step(bonn_config) -> None:
-    # The acting step, at every state of a collected batch: where the step does not acquire, y
-    # replaced by noise gives the same actions, log-probabilities and next state.
+    # The acting step the collection uses (the numpy kernel or the torch step), at every state
+    # of a collected batch: where the step does not acquire, y replaced by noise gives the same
+    # actions, log-probabilities and next state, for the same draws.
     model = build(bonn_config, seed=4)
     batch = collected(model)
-    policy = model.policy
-    obs = batch.observations
-    state = policy.initial_state(batch.actions.shape[1])
+    obs = {k: v.numpy() for k, v in batch.observations.items()}
+    stepper = model.policy.rollout_stepper(batch.actions.shape[1])
+    rng = np.random.default_rng(5)
     skipped = 0
-    noise = th.Generator().manual_seed(5)
     for t in range(batch.actions.shape[0]):
-        step_obs = {"x": obs["x"][t], "y": obs["y"][t]}
-        with th.no_grad():
-            th.manual_seed(t)
-            actions, log_p, new_state = policy.step(step_obs, state)
-            off = actions[:, 0] == 0
-            skipped += int(off.sum())
-            y = th.where(off.unsqueeze(-1), th.randn(step_obs["y"].shape, generator=noise) * 10.0, step_obs["y"])
-            th.manual_seed(t)
-            actions_n, log_p_n, state_n = policy.step({"x": step_obs["x"], "y": y}, state)
-        assert th.equal(actions[off], actions_n[off])
-        assert th.equal(log_p[off], log_p_n[off])
-        for s, s_n in zip(new_state, state_n, strict=True):
-            assert th.equal(s[off], s_n[off])
-        state = new_state
+        twin = copy.deepcopy(stepper)
+        np.random.seed(t)
+        th.manual_seed(t)
+        actions, log_p = stepper({"x": obs["x"][t], "y": obs["y"][t]})
+        off = actions[:, 0] == 0
+        skipped += int(off.sum())
+        y = np.where(off[:, None], rng.normal(0.0, 10.0, obs["y"][t].shape), obs["y"][t]).astype(np.float32)
+        np.random.seed(t)
+        th.manual_seed(t)
+        actions_n, log_p_n = twin({"x": obs["x"][t], "y": y})
+        np.testing.assert_array_equal(actions[off], actions_n[off])
+        np.testing.assert_array_equal(log_p[off], log_p_n[off])
+        for s, s_n in zip(stepper_state(stepper), stepper_state(twin), strict=True):
+            np.testing.assert_array_equal(s[off], s_n[off])
     assert skipped > 0
 
 
