@@ -11,6 +11,7 @@ adapter, and :class:`AcquisitionVecEnv` does for a whole ``VecEnv`` what
 
 from __future__ import annotations
 
+import importlib
 import inspect
 from collections.abc import Sequence
 from typing import Any
@@ -204,11 +205,15 @@ class AcquisitionVecEnv(VecEnvWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         self.reset_infos = self.venv.reset_infos
         taken = self._eye[self._a]
-        for i in np.flatnonzero(dones):
-            # The last observation of an episode followed this step's action, as the wrapper's would.
-            terminal = infos[i].get("terminal_observation")
-            if terminal is not None:
-                infos[i]["terminal_observation"] = self.split(terminal, taken[i], self._used[i])
+        ended = [i for i in np.flatnonzero(dones) if infos[i].get("terminal_observation") is not None]
+        if ended:
+            # The last observation of an episode followed this step's action, as the wrapper's would;
+            # the episodes that ended are split in one call.
+            last = [infos[i]["terminal_observation"] for i in ended]
+            stacked = {k: np.stack([o[k] for o in last]) for k in last[0]} if isinstance(last[0], dict) else np.stack(last)
+            split = self.split(stacked, taken[ended], self._used[ended])
+            for row, i in enumerate(ended):
+                infos[i]["terminal_observation"] = {k: v[row] for k, v in split.items()}
         for info, reward, sigma in zip(infos, rewards.tolist(), self._sigma.tolist(), strict=True):
             info["task_reward"] = reward
             info["acquired"] = sigma
@@ -225,13 +230,17 @@ class EnvMaker:
     through :class:`~sb3_bonn.ActionNoiseWrapper` (CartPole, LunarLander). Called, it makes one
     environment; :meth:`batched` makes the batched version where one exists.
 
-    :param env_id: a registered id.
+    :param env_id: a registered id, or ``module:id`` as ``gymnasium.make`` takes it: the module is
+        imported first, so that an environment it registers can be trained from the command line.
     :param epsilon: the probability that an action is replaced by a random one.
     :raises gymnasium.error.Error: for an id that is not registered.
     """
 
     def __init__(self, env_id: str, epsilon: float = 0.0) -> None:
-        spec = gym.spec(env_id)  # an unknown id fails here, before any work
+        module, _, name = env_id.rpartition(":")
+        if module:
+            importlib.import_module(module)
+        spec = gym.spec(name)  # an unknown id fails here, before any work
         self.env_id = env_id
         self.epsilon = check_epsilon(epsilon)
         creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
