@@ -16,7 +16,7 @@ $(STAMP): setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet "$(TORCH)" $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX))
-	$(PY) -m pip install --quiet -e ".[tests,benchmarks]" "$(TORCH)"
+	$(PY) -m pip install --quiet -e ".[tests,benchmarks,zoo]" "$(TORCH)"
 	touch $(STAMP)
 
 test: install

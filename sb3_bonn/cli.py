@@ -18,6 +18,7 @@ from sb3_bonn.benchmark import TABLE1_ALGOS
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.evaluation import evaluate, evaluation_seed
 from sb3_bonn.zoo import ALGOS, load_model, make_env_source, parse_policy_kwargs, train
+from sb3_bonn.zoo.command import SCRIPTS as ZOO_SCRIPTS
 
 
 def parse_low_level(values: Sequence[str] | None) -> list[int] | list[str] | None:
@@ -173,6 +174,11 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("--seeds", type=count(1), default=3)
     pa.add_argument("--low-level", nargs="+", default=["position"], help="the x of the non-blind setting")
 
+    zo = sub.add_parser("zoo", add_help=False, help="rl-zoo3's scripts (train, enjoy, record_video, plots) with BONN and R-PG")
+    zo.add_argument("script", choices=[*ZOO_SCRIPTS, "install-pth"],
+                    help="a zoo script (its flags follow); install-pth: python -m rl_zoo3.train finds bonn, rpg")  # fmt: skip
+    zo.add_argument("zoo_args", nargs=argparse.REMAINDER, help="the script's flags, as rl-zoo3 takes them")
+
     an = sub.add_parser("analyze", help="trajectories, t-SNE of options, the maze: figures and numbers")
     an.add_argument("kind", choices=["trajectories", "tsne", "maze"])
     an.add_argument("path", help="a BONN model saved by `sb3-bonn train --save`")
@@ -250,6 +256,15 @@ def main(argv: Sequence[str] | None = None) -> None:
             print(json.dumps(result) if args.json else format_result(result))
         elif args.command == "benchmark":
             _benchmark(args)
+        elif args.command == "zoo":
+            if args.script == "install-pth":
+                from sb3_bonn.zoo.plugin import install_pth
+
+                print(f"wrote {install_pth()}")
+            else:
+                from sb3_bonn.zoo.command import run
+
+                run(args.script, args.zoo_args)
         elif args.command == "analyze":
             from sb3_bonn.analysis import analyze
 

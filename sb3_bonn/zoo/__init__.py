@@ -1,7 +1,9 @@
 """
 Models from the hyperparameter files: ``benchmarks/hyperparams/<algo>.yml`` laid out as rl-zoo3's,
-read, merged with a run's own keywords and built into an untrained or trained model. The command
-line, the benchmarks and the tuning script all build their models here.
+read, resolved for a setting, merged with a run's own keywords and built into an untrained or
+trained model. The command line and the benchmarks build their models here; :mod:`sb3_bonn.zoo.plugin`
+hands the same files to rl-zoo3 (which this package does not import, so that ``sb3-bonn train``
+runs without it).
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from sb3_bonn_envs.noise import check_epsilon
 # RecurrentPPO is the peer a user would pick instead: an LSTM policy on the full observation.
 ALGOS: dict[str, type[BaseAlgorithm]] = {"bonn": BONN, "rpg": RPG, "recurrent_ppo": RecurrentPPO}
 DEFAULT_POLICY = {"bonn": "BonnPolicy", "rpg": "GruPolicy", "recurrent_ppo": "MlpLstmPolicy"}
-HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "benchmarks" / "hyperparams"
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "benchmarks" / "hyperparams"
 DEFAULT_TIMESTEPS = 1_000_000
 SCHEDULED = ("learning_rate", "clip_range")  # the keys rl-zoo3 lets decay with 'lin_<value>'
 
@@ -48,13 +50,24 @@ def make_env_source(env_id: str, epsilon: float = 0.0) -> str | Callable[[], gym
     :return: the id, or a function that makes the noisy environment.
     """
     check_epsilon(epsilon)
-    spec = gym.spec(env_id)  # an unknown id fails here, before any work
+    takes = takes_epsilon(env_id)  # an unknown id fails here, before any work
     if epsilon == 0.0:
         return env_id
-    creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
-    if "epsilon" in inspect.signature(creator).parameters:
+    if takes:
         return functools.partial(gym.make, env_id, epsilon=epsilon)
     return functools.partial(_noisy, env_id, epsilon)
+
+
+def takes_epsilon(env_id: str) -> bool:
+    """
+    Whether the environment of ``env_id`` takes the action noise as its own ``epsilon`` keyword
+    (the rooms, the maze) rather than through :class:`~sb3_bonn.ActionNoiseWrapper`.
+
+    :param env_id: a registered environment id.
+    """
+    spec = gym.spec(env_id)
+    creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
+    return "epsilon" in inspect.signature(creator).parameters
 
 
 def _noisy(env_id: str, epsilon: float) -> gym.Env:
@@ -94,33 +107,14 @@ def parse_policy_kwargs(value: Any) -> dict[str, Any]:
 VARIANT_KEYS = ("epsilon", "acquisition_cost", "low_level")  # what a ``variants`` entry's ``when`` may test
 
 
-def load_hyperparams(
-    algo: str,
-    env_id: str,
-    path: str | Path | None = None,
-    epsilon: float = 0.0,
-    acquisition_cost: float | None = None,
-    low_level: list[int] | list[str] | None = None,
-) -> dict[str, Any]:
+def read_entry(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
     """
-    The hyperparameters of ``algo`` on ``env_id`` from an rl-zoo3 style YAML file keyed by env id.
+    The entry of ``env_id`` in the hyperparameter file of ``algo``, as the file writes it.
 
-    An entry may hold ``variants``: a list of mappings, each with a ``when`` (values of
-    ``epsilon``, ``acquisition_cost`` and ``low_level``, all of which must match) and the keywords
-    that replace the entry's for that setting, in order (``policy_kwargs`` merged). They hold the
-    settings that one row of Table 1 needs and the others do not, such as a warm-up of lambda.
-
-    :param algo: ``"bonn"`` or ``"rpg"``.
+    :param algo: ``"bonn"``, ``"rpg"`` or ``"recurrent_ppo"``.
     :param env_id: the environment id.
     :param path: a YAML file, or a folder holding ``<algo>.yml`` (default: ``benchmarks/hyperparams``).
-    :param epsilon: the action noise of the run, matched against ``when``.
-    :param acquisition_cost: lambda of the run (``None``: the entry's own), matched against ``when``.
-    :param low_level: what goes to ``x`` in the run (``None``: the entry's own, blind if none),
-        matched against ``when``.
-    :return: constructor keywords, plus ``n_timesteps`` and ``policy`` when the file sets them;
-        empty, with a warning, when there is no file or no entry for the environment.
-    :raises ValueError: for a variant without ``when``, testing another key, or testing
-        ``low_level`` with something else than a list.
+    :return: the entry; empty, with a warning, when there is no file or no entry for the environment.
     :raises FileNotFoundError: for a ``path`` that does not exist.
     """
     given = Path(path) if path is not None else HYPERPARAMS_DIR
@@ -130,12 +124,38 @@ def load_hyperparams(
     if not path.exists():
         # A folder without this algorithm's file, or a package installed without its source tree.
         message = f"no hyperparameter file {path}: {algo} on {env_id} trains with the constructor's defaults"
-        warnings.warn(message, stacklevel=2)
+        warnings.warn(message, stacklevel=3)
         return {}
     entries = yaml.safe_load(path.read_text()) or {}
     if env_id not in entries:
-        warnings.warn(f"{path} has no entry for {env_id}: {algo} trains with the constructor's defaults", stacklevel=2)
-    params = dict(entries.get(env_id) or {})
+        warnings.warn(f"{path} has no entry for {env_id}: {algo} trains with the constructor's defaults", stacklevel=3)
+    return dict(entries.get(env_id) or {})
+
+
+def apply_variants(
+    entry: dict[str, Any],
+    epsilon: float = 0.0,
+    acquisition_cost: float | None = None,
+    low_level: list[int] | list[str] | None = None,
+    where: str = "the entry",
+) -> dict[str, Any]:
+    """
+    An entry resolved for one setting: its ``variants`` (each a ``when``, values of
+    ``epsilon``, ``acquisition_cost`` and ``low_level`` that must all match, and the keywords that
+    replace the entry's for that setting, in order) applied and dropped, ``policy_kwargs`` parsed
+    into a dict and merged key by key. They hold the settings that one row of Table 1 needs and
+    the others do not, such as a warm-up of lambda. Schedules stay as the file writes them.
+
+    :param entry: the entry, as :func:`read_entry` gives it.
+    :param epsilon: the action noise of the run, matched against ``when``.
+    :param acquisition_cost: lambda of the run (``None``: the entry's own), matched against ``when``.
+    :param low_level: what goes to ``x`` in the run (``None``: the entry's own, blind if none),
+        matched against ``when``.
+    :param where: the file and entry, for the error messages.
+    :raises ValueError: for a variant without ``when``, testing another key, or testing
+        ``low_level`` with something else than a list.
+    """
+    params = dict(entry)
     variants = params.pop("variants", None) or []
     setting = {
         "epsilon": float(epsilon),
@@ -148,14 +168,42 @@ def load_hyperparams(
         variant = dict(variant)
         when = variant.pop("when", None)
         if not isinstance(when, dict) or not set(when) <= set(VARIANT_KEYS):
-            raise ValueError(f"{path}: each variant of {env_id} needs a 'when' mapping of {VARIANT_KEYS}, got {when!r}")
+            raise ValueError(f"{where}: each variant needs a 'when' mapping of {VARIANT_KEYS}, got {when!r}")
         if not isinstance(when.get("low_level"), (list, type(None))):
             # A bare key would never equal the run's list of keys, and the variant would never apply.
-            raise ValueError(f"{path}: a variant of {env_id} tests low_level {when['low_level']!r}: write it as a list")
+            raise ValueError(f"{where}: a variant tests low_level {when['low_level']!r}: write it as a list")
         if all(_same_setting(setting[k], v) for k, v in when.items()):
             if "policy_kwargs" in variant:
                 variant["policy_kwargs"] = {**params.get("policy_kwargs", {}), **parse_policy_kwargs(variant["policy_kwargs"])}
             params.update(variant)
+    return params
+
+
+def load_hyperparams(
+    algo: str,
+    env_id: str,
+    path: str | Path | None = None,
+    epsilon: float = 0.0,
+    acquisition_cost: float | None = None,
+    low_level: list[int] | list[str] | None = None,
+) -> dict[str, Any]:
+    """
+    The hyperparameters of ``algo`` on ``env_id`` from an rl-zoo3 style YAML file keyed by env id,
+    resolved for the setting (:func:`apply_variants`), schedules parsed (:func:`parse_schedule`).
+
+    :param algo: ``"bonn"`` or ``"rpg"``.
+    :param env_id: the environment id.
+    :param path: a YAML file, or a folder holding ``<algo>.yml`` (default: ``benchmarks/hyperparams``).
+    :param epsilon: the action noise of the run, matched against the variants' ``when``.
+    :param acquisition_cost: lambda of the run (``None``: the entry's own).
+    :param low_level: what goes to ``x`` in the run (``None``: the entry's own, blind if none).
+    :return: constructor keywords, plus ``n_timesteps`` and ``policy`` when the file sets them;
+        empty, with a warning, when there is no file or no entry for the environment.
+    :raises ValueError: for a malformed variant (see :func:`apply_variants`).
+    :raises FileNotFoundError: for a ``path`` that does not exist.
+    """
+    where = f"the {env_id} entry of {path or HYPERPARAMS_DIR}"
+    params = apply_variants(read_entry(algo, env_id, path), epsilon, acquisition_cost, low_level, where)
     for key in SCHEDULED:
         if key in params:
             params[key] = parse_schedule(params[key])
