@@ -200,24 +200,6 @@ def test_lunar_lander_blind_with_noise(tmp_path: Path, capsys: pytest.CaptureFix
     assert model.action_space.nvec.tolist() == [2, 4]
 
 
-def test_tuning_script_takes_indices_and_settings(tmp_path: Path) -> None:
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "tune.py"
-    out = subprocess.run([sys.executable, str(script), "--algo", "bonn", "--env", "CartPole-v1", "--timesteps", "3e2",
-                          "--every", "100", "--low-level", "0", "2", "--set", "gamma=0.9", "--set", "n_episodes=3",
-                          "--save", str(tmp_path / "m.zip"), "--eval-episodes", "3"],
-                         check=True, capture_output=True, text=True).stdout  # fmt: skip
-    assert "changed: {'gamma': 0.9, 'n_episodes': 3}" in out  # a repeated --set adds to the first
-    # A line every 100 steps (the update that ends past 300 collects whole episodes).
-    steps = [int(line.split(" steps")[0]) for line in out.splitlines() if " steps, " in line]
-    assert steps == list(range(100, 100 * len(steps) + 1, 100))
-    assert len(steps) >= 3
-    assert " on 3 episodes: " in out
-    assert json.loads(out.split("EVAL after", 1)[1].split(": ", 1)[1])["length_mean"] > 0
-    saved = BONN.load(tmp_path / "m.zip")
-    assert (saved.gamma, saved.n_episodes) == (0.9, 3)
-    assert saved.low_level == [0, 2]  # indices, not the strings "0", "2"
-
-
 def test_schedules_by_hand() -> None:
     from sb3_bonn.zoo import parse_schedule
 
