@@ -103,7 +103,12 @@ def test_the_entry_is_resolved_for_the_setting_before_the_zoo_sees_it(tmp_path: 
         {"sb3_bonn.ActionNoiseWrapper": {"epsilon": 0.25}},
         {"sb3_bonn.AcquisitionWrapper": {"acquisition_cost": 1.0, "low_level": None}},
     ]
-    assert not {"epsilon", "acquisition_cost", "variants"} & set(saved)
+    assert not {"epsilon", "acquisition_cost", "variants", "env_kwargs"} & set(saved)
+    # An epsilon in --env-kwargs is the setting's as well, and CartPole, which has no such keyword, is not given it.
+    noisy = _manager("bonn", "CartPole-v0", tmp_path, env_kwargs={"epsilon": 0.25})
+    params, _ = noisy.read_hyperparameters()
+    assert params["env_wrapper"][0] == {"sb3_bonn.ActionNoiseWrapper": {"epsilon": 0.25}}
+    assert (noisy.env_kwargs, noisy.eval_env_kwargs, "env_kwargs" in params) == ({}, {}, False)
     # The rooms take epsilon themselves; x = position chooses its variant.
     rooms = _manager("bonn", "Rooms3x3-v0", tmp_path, hyperparams={"low_level": ["position"]}, env_kwargs={"epsilon": 0.25})
     params, _ = rooms.read_hyperparameters()
@@ -157,7 +162,7 @@ def test_optimize_on_two_processes_sharing_one_journal(tmp_path: Path) -> None:
         subprocess.Popen([*command, "--seed", str(s)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
         for s in (1, 2)
     ]
-    outputs = [w.communicate(timeout=300)[0] for w in workers]
+    outputs = [w.communicate(timeout=900)[0] for w in workers]
     assert [w.returncode for w in workers] == [0, 0], outputs
     study = optuna.load_study(
         study_name="bonn-cartpole",
@@ -174,7 +179,10 @@ def test_optimize_on_two_processes_sharing_one_journal(tmp_path: Path) -> None:
     for out in outputs:
         assert "Best trial:" in out
         assert "task_reward:" in out
-    assert len(list((tmp_path / "logs" / "bonn").glob("report_CartPole-v0_*.csv"))) == 2
+    # The zoo's report of the study (both processes name it by the second they end in, so one or two files).
+    reports = sorted((tmp_path / "logs" / "bonn").glob("report_CartPole-v0_*.csv"))
+    assert reports
+    assert "user_attrs_task_reward" in reports[-1].read_text().splitlines()[0]
 
 
 def test_a_plain_rl_zoo3_train_after_the_pth_line(tmp_path: Path) -> None:

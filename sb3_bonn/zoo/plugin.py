@@ -216,18 +216,21 @@ class ExperimentManager(ZooExperimentManager):
         if self.storage and self.study_name and self.trial_id is not None:
             print("Loading from Optuna study...")
             custom = {**self.load_trial(self.storage, self.study_name, self.trial_id), **custom}
+        env_kwargs = dict(self.env_kwargs)  # --env-kwargs: an epsilon there is the setting's too
         setting = {k: custom.get(k, entry.get(k)) for k in SETTING_KEYS}
-        setting["epsilon"] = setting["epsilon"] or self.env_kwargs.get("epsilon", 0.0)
+        setting["epsilon"] = setting["epsilon"] or env_kwargs.pop("epsilon", 0.0)
         params = apply_variants(entry, where=f"the {self.env_name.gym_id} entry of {self.config}", **setting)
         params.update(custom)
         params["epsilon"] = setting["epsilon"]
         params.setdefault("policy", DEFAULT_POLICY[self.algo])
         params.setdefault("n_timesteps", DEFAULT_TIMESTEPS)
         params = setting_to_env(self.algo, self.env_name.gym_id, params)
-        if self.env_kwargs:  # the command line's over the entry's
-            params["env_kwargs"] = {**params.get("env_kwargs", {}), **self.env_kwargs}
-        if "env_kwargs" in params and self._eval_env_kwargs_args is None:
-            self.eval_env_kwargs = params["env_kwargs"]
+        params["env_kwargs"] = {**params.get("env_kwargs", {}), **env_kwargs}  # the command line's over the entry's
+        self.env_kwargs = params["env_kwargs"]
+        if self._eval_env_kwargs_args is None:
+            self.eval_env_kwargs = self.env_kwargs
+        if not params["env_kwargs"]:
+            del params["env_kwargs"]
         saved = dict(sorted(params.items()))
         print(f"Hyperparameters for {self.algo} on {self.env_name.gym_id}, {setting}:")
         pprint(saved)
