@@ -248,7 +248,13 @@ class ExperimentManager(ZooExperimentManager):
         return env
 
     def objective(self, trial: optuna.Trial) -> float:
-        """The zoo's trial, its last evaluation recorded; a refused sampled setting said as such."""
+        """
+        The zoo's trial, its last evaluation recorded as user attributes; a sampled setting the
+        constructor refuses is said as such.
+
+        :param trial: the Optuna trial.
+        :return: the budgeted return of the trial's last evaluation.
+        """
         if not self._ours:
             return super().objective(trial)
         self._trial_local.eval_env = None
