@@ -15,6 +15,7 @@ import pytest
 import rl_zoo3.hyperparams_opt
 import yaml
 from rl_zoo3.utils import SimpleLinearSchedule
+from stable_baselines3.common.utils import ConstantSchedule
 
 from sb3_bonn import BONN, RPG, evaluate
 from sb3_bonn.cli import main
@@ -117,10 +118,13 @@ def test_the_entry_is_resolved_for_the_setting_before_the_zoo_sees_it(tmp_path: 
     assert (params["n_timesteps"], params["cost_warmup"]) == (2.5e7, 0.8)
     assert params["env_wrapper"][-1] == {"sb3_bonn.AcquisitionWrapper": {"acquisition_cost": 1.0, "low_level": ["position"]}}
     # Schedules: the zoo's lin_ and constants, the project's held one.
-    schedules = ExperimentManager._preprocess_schedules({"learning_rate": "lin_0.02_from_0.5", "clip_range": "lin_0.2"})
+    schedules = manager._preprocess_schedules({"learning_rate": "lin_0.02_from_0.5", "clip_range": 0.2})
     assert isinstance(schedules["learning_rate"], HeldLinearSchedule)
-    assert isinstance(schedules["clip_range"], SimpleLinearSchedule)
     assert schedules["learning_rate"](0.25) == pytest.approx(0.01)
+    assert schedules["clip_range"] == 0.2  # BONN's is a number; PPO's stays the zoo's schedule
+    assert isinstance(manager._preprocess_schedules({"learning_rate": "lin_0.02"})["learning_rate"], SimpleLinearSchedule)
+    ppo = _manager("ppo", "CartPole-v1", tmp_path)
+    assert isinstance(ppo._preprocess_schedules({"clip_range": 0.2})["clip_range"], ConstantSchedule)
     # R-PG observes everything; an entry without n_timesteps or policy gets sb3-bonn train's defaults.
     with pytest.raises(ValueError, match="acquisition_cost and low_level are for BONN"):
         _manager("rpg", "CartPole-v0", tmp_path, hyperparams={"acquisition_cost": 0.5}).read_hyperparameters()
@@ -132,18 +136,20 @@ def test_the_entry_is_resolved_for_the_setting_before_the_zoo_sees_it(tmp_path: 
 def test_samplers_give_keywords_the_constructors_take_and_the_converter_the_files_form() -> None:
     fixed = {"learning_rate": 0.01, "lr_schedule": "held_half", "n_episodes": 8, "one_minus_gamma": 0.02, "ent_coef": 1e-3,
              "n_x": 10, "n_y": 16, "n_gru": 32, "option_model": "linear", "gate_ent_coef": 0.01, "cost_warmup": 0.6,
-             "cost_delay": 0.4}  # fmt: skip
+             "cost_delay": 0.4, "n_epochs": 2, "clip_range": 0.2}  # fmt: skip
     trial = optuna.trial.FixedTrial(fixed)
     params = sample_bonn_params(trial, 0, 2, {})
     assert params["learning_rate"](0.25) == pytest.approx(0.005)
     assert params["gamma"] == pytest.approx(0.98)
     model = BONN("BonnPolicy", "CartPole-v0", **params)  # the widest lambda schedule is accepted
     assert (model.policy.n_gru, model.policy.option_model, model.cost_delay) == (32, "linear", 0.4)
+    assert (model.n_epochs, model.clip_range) == (2, 0.2)  # the fast path's, sampled since the constructor takes them
     assert convert_params(trial.params)["learning_rate"] == "lin_0.01_from_0.5"
     assert convert_params({**trial.params, "lr_schedule": "constant"})["learning_rate"] == 0.01
     rpg = sample_rpg_params(
         optuna.trial.FixedTrial({"learning_rate": 0.003, "lr_schedule": "linear", "n_episodes": 16, "one_minus_gamma": 0.01,
-                                 "ent_coef": 1e-4, "n_repr": 8, "n_gru": 16}), 0, 2, {},
+                                 "ent_coef": 1e-4, "n_repr": 8, "n_gru": 16, "n_epochs": 1,
+                                 "clip_range": 0.1}), 0, 2, {},
     )  # fmt: skip
     assert RPG("GruPolicy", "CartPole-v0", **rpg).policy.n_gru == 16
     assert isinstance(rpg["learning_rate"], SimpleLinearSchedule)

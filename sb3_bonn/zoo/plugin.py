@@ -39,6 +39,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepR
 from sb3_bonn.bonn import BONN
 from sb3_bonn.bonn.bonn import DEFAULT_ACQUISITION_COST
 from sb3_bonn.common.episodic import EpisodeTally, obs_fraction
+from sb3_bonn.common.vec_env import EnvMaker
 from sb3_bonn.rpg import RPG
 from sb3_bonn.zoo import (
     DEFAULT_POLICY,
@@ -46,7 +47,6 @@ from sb3_bonn.zoo import (
     HYPERPARAMS_DIR,
     apply_variants,
     read_entry,
-    takes_epsilon,
 )
 from sb3_bonn.zoo.sampler import convert_params, preprocess_schedules, sample_bonn_params, sample_rpg_params
 
@@ -79,7 +79,7 @@ def setting_to_env(algo: str, env_id: str, params: dict[str, Any]) -> dict[str, 
     wrappers = params.pop("env_wrapper", None) or []
     wrappers = list(wrappers) if isinstance(wrappers, list) else [wrappers]
     if epsilon:
-        if takes_epsilon(env_id):
+        if EnvMaker(env_id).own_noise:
             params["env_kwargs"] = {**(params.get("env_kwargs") or {}), "epsilon": float(epsilon)}
         else:
             wrappers.insert(0, {"sb3_bonn.ActionNoiseWrapper": {"epsilon": float(epsilon)}})
@@ -236,8 +236,9 @@ class ExperimentManager(ZooExperimentManager):
         pprint(saved)
         return params, saved
 
-    @staticmethod
-    def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+    def _preprocess_schedules(self, hyperparams: dict[str, Any]) -> dict[str, Any]:  # type: ignore[override]
+        if not self._ours:
+            return super()._preprocess_schedules(hyperparams)
         return preprocess_schedules(hyperparams)
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:

@@ -20,7 +20,7 @@ from rl_zoo3.exp_manager import ExperimentManager
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.episodic import EpisodicPolicyGradient
 from sb3_bonn.rpg import RPG
-from sb3_bonn.zoo import SCHEDULED, _keywords, parse_schedule
+from sb3_bonn.zoo import _keywords, parse_schedule
 
 # The learning rate's schedules: constant, rl-zoo3's linear decay, and held for half the training
 # then decayed (the CartPole settings' lin_<rate>_from_0.5).
@@ -68,16 +68,19 @@ def _sample_common(trial: optuna.Trial, cls: type[EpisodicPolicyGradient]) -> No
 
 def preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
     """
-    The zoo's schedule strings and numbers (``lin_<rate>``, constants), plus the project's
-    ``lin_<rate>_from_<fraction>``, a rate held for the first fraction of the training
-    (:class:`~sb3_bonn.zoo.HeldLinearSchedule`), which the zoo does not know.
+    BONN's and R-PG's learning rate as the zoo builds schedules (``lin_<rate>``, constants), or
+    the project's ``lin_<rate>_from_<fraction>``, a rate held for the first fraction of the
+    training (:class:`~sb3_bonn.zoo.HeldLinearSchedule`), which the zoo does not know. Their
+    ``clip_range`` is a number, not a schedule, and stays one.
 
     :param hyperparams: the hyperparameters (changed in place).
     :return: ``hyperparams``.
     """
-    held = {k: parse_schedule(v) for k, v in hyperparams.items() if k in SCHEDULED and isinstance(v, str) and "_from_" in v}
-    hyperparams.update(ExperimentManager._preprocess_schedules({k: v for k, v in hyperparams.items() if k not in held}))
-    hyperparams.update(held)
+    rate = hyperparams.get("learning_rate")
+    if isinstance(rate, str) and "_from_" in rate:
+        hyperparams["learning_rate"] = parse_schedule(rate)
+    elif rate is not None:
+        hyperparams.update(ExperimentManager._preprocess_schedules({"learning_rate": rate}))
     return hyperparams
 
 
