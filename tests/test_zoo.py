@@ -25,6 +25,7 @@ from sb3_bonn.zoo.sampler import convert_params, sample_bonn_params, sample_rpg_
 
 TINY = ["-params", "n_envs:2", "n_episodes:4", "--num-threads", "1", "--verbose", "0"]
 ZOO = [sys.executable, "-m", "sb3_bonn.cli", "zoo"]
+ACQUISITION = "sb3_bonn.common.vec_env.AcquisitionVecEnv"  # the acquisition step, around the zoo's VecEnv
 
 
 def _manager(algo: str, env_id: str, tmp_path: Path, **kwargs: Any) -> ExperimentManager:
@@ -45,7 +46,8 @@ def test_zoo_train_writes_its_layout_and_enjoy_and_plot_train_read_it(
     # The file's entry resolved for lambda 0.5: its variant's held rate and budget, the cost in the wrapper.
     assert config["learning_rate"] == "lin_0.03_from_0.5"
     assert config["n_timesteps"] == 8e6
-    assert config["env_wrapper"] == [{"sb3_bonn.AcquisitionWrapper": {"acquisition_cost": 0.5, "low_level": None}}]
+    assert config["vec_env_wrapper"] == [{ACQUISITION: {"acquisition_cost": 0.5, "low_level": None}}]
+    assert "env_wrapper" not in config
     assert (config["n_envs"], config["n_episodes"]) == (2, 4)  # -params over the file
     model = BONN.load(run / "CartPole-v0.zip")
     assert model.num_timesteps >= 600
@@ -100,10 +102,8 @@ def test_the_entry_is_resolved_for_the_setting_before_the_zoo_sees_it(tmp_path: 
     params, saved = manager.read_hyperparameters()
     assert (params["n_timesteps"], params["cost_warmup"], params["gamma"]) == (4.5e6, 0.5, 0.9)
     assert params["policy_kwargs"] == {"n_x": 5, "n_y": 5, "n_gru": 10, "option_model": "gru"}
-    assert params["env_wrapper"] == [
-        {"sb3_bonn.ActionNoiseWrapper": {"epsilon": 0.25}},
-        {"sb3_bonn.AcquisitionWrapper": {"acquisition_cost": 1.0, "low_level": None}},
-    ]
+    assert params["env_wrapper"] == [{"sb3_bonn.ActionNoiseWrapper": {"epsilon": 0.25}}]
+    assert params["vec_env_wrapper"] == [{ACQUISITION: {"acquisition_cost": 1.0, "low_level": None}}]
     assert not {"epsilon", "acquisition_cost", "variants", "env_kwargs"} & set(saved)
     # An epsilon in --env-kwargs is the setting's as well, and CartPole, which has no such keyword, is not given it.
     noisy = _manager("bonn", "CartPole-v0", tmp_path, env_kwargs={"epsilon": 0.25})
@@ -116,7 +116,7 @@ def test_the_entry_is_resolved_for_the_setting_before_the_zoo_sees_it(tmp_path: 
     assert params["env_kwargs"] == {"epsilon": 0.25}
     assert rooms.eval_env_kwargs == {"epsilon": 0.25}
     assert (params["n_timesteps"], params["cost_warmup"]) == (2.5e7, 0.8)
-    assert params["env_wrapper"][-1] == {"sb3_bonn.AcquisitionWrapper": {"acquisition_cost": 1.0, "low_level": ["position"]}}
+    assert params["vec_env_wrapper"] == [{ACQUISITION: {"acquisition_cost": 1.0, "low_level": ["position"]}}]
     # Schedules: the zoo's lin_ and constants, the project's held one.
     schedules = manager._preprocess_schedules({"learning_rate": "lin_0.02_from_0.5", "clip_range": 0.2})
     assert isinstance(schedules["learning_rate"], HeldLinearSchedule)

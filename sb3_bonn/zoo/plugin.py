@@ -53,21 +53,23 @@ from sb3_bonn.zoo.sampler import convert_params, preprocess_schedules, sample_bo
 PROJECT_ALGOS = {"bonn": BONN, "rpg": RPG}
 SETTING_KEYS = ("epsilon", "acquisition_cost", "low_level")
 
-# How BONN meets its acquisition cost in the zoo: through an `env_wrapper` entry
-# (AcquisitionWrapper around each environment, Monitor under it), the route that BONN accepts
-# from a VecEnv today. The one place to change once BONN puts the acquisition step around a
-# plain VecEnv itself: then acquisition_cost and low_level stay constructor keywords.
-ACQUISITION_BY_WRAPPER = True
+# Where BONN's acquisition step sits in the zoo's environments: "vec_env", one
+# AcquisitionVecEnv around the zoo's VecEnv (a `vec_env_wrapper` entry, the batched step BONN
+# puts around a plain VecEnv itself), or "env", an AcquisitionWrapper around each environment
+# (an `env_wrapper` entry). Either way the zoo's Monitor sits under it and logs the task reward,
+# and enjoy and record_video rebuild it from config.yml.
+ACQUISITION_STEP = "vec_env"
 
 
 def setting_to_env(algo: str, env_id: str, params: dict[str, Any]) -> dict[str, Any]:
     """
     The setting keys of a resolved entry turned into what the zoo knows: ``epsilon`` into the
     environment's own keyword where it has one (the rooms, the maze), otherwise an
-    :class:`~sb3_bonn.ActionNoiseWrapper` first in ``env_wrapper``; for BONN, ``acquisition_cost``
-    and ``low_level`` into an :class:`~sb3_bonn.AcquisitionWrapper` last in it
-    (:data:`ACQUISITION_BY_WRAPPER`), so that the zoo's ``Monitor``, under every wrapper, logs the
-    task reward. Wrappers the entry names stay between the two.
+    :class:`~sb3_bonn.ActionNoiseWrapper` first in ``env_wrapper``, before the entry's own; for
+    BONN, ``acquisition_cost`` and ``low_level`` into the acquisition step, last in
+    ``vec_env_wrapper`` (:class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv`) or in ``env_wrapper``
+    (:class:`~sb3_bonn.AcquisitionWrapper`), as :data:`ACQUISITION_STEP` says, so that the zoo's
+    ``Monitor``, under every wrapper, logs the task reward.
 
     :param algo: ``"bonn"`` or ``"rpg"``.
     :param env_id: the environment id.
@@ -84,9 +86,13 @@ def setting_to_env(algo: str, env_id: str, params: dict[str, Any]) -> dict[str, 
         else:
             wrappers.insert(0, {"sb3_bonn.ActionNoiseWrapper": {"epsilon": float(epsilon)}})
     if algo == "bonn":
-        if ACQUISITION_BY_WRAPPER:
-            split = {"acquisition_cost": params.pop("acquisition_cost", DEFAULT_ACQUISITION_COST),
-                     "low_level": params.pop("low_level", None)}  # fmt: skip
+        split = {"acquisition_cost": params.pop("acquisition_cost", DEFAULT_ACQUISITION_COST),
+                 "low_level": params.pop("low_level", None)}  # fmt: skip
+        if ACQUISITION_STEP == "vec_env":
+            vec_wrappers = params.pop("vec_env_wrapper", None) or []
+            vec_wrappers = list(vec_wrappers) if isinstance(vec_wrappers, list) else [vec_wrappers]
+            params["vec_env_wrapper"] = [*vec_wrappers, {"sb3_bonn.common.vec_env.AcquisitionVecEnv": split}]
+        else:
             wrappers.append({"sb3_bonn.AcquisitionWrapper": split})
     elif "acquisition_cost" in params or "low_level" in params:
         raise ValueError(f"acquisition_cost and low_level are for BONN: {algo} observes everything")
