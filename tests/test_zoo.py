@@ -117,6 +117,9 @@ def test_the_entry_is_resolved_for_the_setting_before_the_zoo_sees_it(tmp_path: 
     assert rooms.eval_env_kwargs == {"epsilon": 0.25}
     assert (params["n_timesteps"], params["cost_warmup"]) == (2.5e7, 0.8)
     assert params["vec_env_wrapper"] == [{ACQUISITION: {"acquisition_cost": 1.0, "low_level": ["position"]}}]
+    budget = _manager("bonn", "CartPole-v0", tmp_path, hyperparams={"max_acquisitions": 3})
+    params, _ = budget.read_hyperparameters()
+    assert params["vec_env_wrapper"][0][ACQUISITION]["max_acquisitions"] == params["max_acquisitions"] == 3
     # Schedules: the zoo's lin_ and constants, the project's held one.
     schedules = manager._preprocess_schedules({"learning_rate": "lin_0.02_from_0.5", "clip_range": 0.2})
     assert isinstance(schedules["learning_rate"], HeldLinearSchedule)
