@@ -12,23 +12,24 @@ from typing import Any
 import numpy as np
 import optuna
 import pytest
-import rl_zoo3.hyperparams_opt
 import yaml
-from rl_zoo3.utils import SimpleLinearSchedule
 from stable_baselines3.common.utils import ConstantSchedule
 
 from sb3_bonn import BONN, RPG, evaluate
 from sb3_bonn.cli import main
 from sb3_bonn.zoo import HeldLinearSchedule
-from sb3_bonn.zoo.plugin import PTH_LINE, ExperimentManager, register
-from sb3_bonn.zoo.sampler import convert_params, sample_bonn_params, sample_rpg_params
+
+# rl-zoo3 is imported inside the tests: importing it replaces gymnasium's TimeLimit by its own
+# (which adds info["TimeLimit.truncated"]), and that must not reach the other test files.
 
 TINY = ["-params", "n_envs:2", "n_episodes:4", "--num-threads", "1", "--verbose", "0"]
 ZOO = [sys.executable, "-m", "sb3_bonn.cli", "zoo"]
 ACQUISITION = "sb3_bonn.common.vec_env.AcquisitionVecEnv"  # the acquisition step, around the zoo's VecEnv
 
 
-def _manager(algo: str, env_id: str, tmp_path: Path, **kwargs: Any) -> ExperimentManager:
+def _manager(algo: str, env_id: str, tmp_path: Path, **kwargs: Any) -> Any:
+    from sb3_bonn.zoo.plugin import ExperimentManager
+
     return ExperimentManager(argparse.Namespace(), algo, env_id, str(tmp_path / "logs"), **kwargs)
 
 
@@ -96,6 +97,8 @@ def test_zoo_train_writes_its_layout_and_enjoy_and_plot_train_read_it(
 
 
 def test_the_entry_is_resolved_for_the_setting_before_the_zoo_sees_it(tmp_path: Path) -> None:
+    from rl_zoo3.utils import SimpleLinearSchedule
+
     # lambda 1 with action noise on CartPole: the variants' budget and warm-up, the noise
     # under the acquisition wrapper, -params over everything.
     manager = _manager("bonn", "CartPole-v0", tmp_path, hyperparams={"epsilon": 0.25, "acquisition_cost": 1.0, "gamma": 0.9})
@@ -137,6 +140,12 @@ def test_the_entry_is_resolved_for_the_setting_before_the_zoo_sees_it(tmp_path: 
 
 
 def test_samplers_give_keywords_the_constructors_take_and_the_converter_the_files_form() -> None:
+    import rl_zoo3.hyperparams_opt
+    from rl_zoo3.utils import SimpleLinearSchedule
+
+    from sb3_bonn.zoo.plugin import register
+    from sb3_bonn.zoo.sampler import convert_params, sample_bonn_params, sample_rpg_params
+
     fixed = {"learning_rate": 0.01, "lr_schedule": "held_half", "n_episodes": 8, "one_minus_gamma": 0.02, "ent_coef": 1e-3,
              "n_x": 10, "n_y": 16, "n_gru": 32, "option_model": "linear", "gate_ent_coef": 0.01, "cost_warmup": 0.6,
              "cost_delay": 0.4, "n_epochs": 2, "clip_range": 0.2}  # fmt: skip
@@ -195,6 +204,8 @@ def test_optimize_on_two_processes_sharing_one_journal(tmp_path: Path) -> None:
 
 
 def test_a_plain_rl_zoo3_train_after_the_pth_line(tmp_path: Path) -> None:
+    from sb3_bonn.zoo.plugin import PTH_LINE
+
     # What the .pth line does at start-up in `python -m rl_zoo3.train ...`, then the module run as that command runs it.
     code = (
         "import runpy, sys\n"
@@ -238,6 +249,10 @@ def test_bad_input_is_a_clear_error(argv: list[str], message: str, tmp_path: Pat
 def test_a_sampled_setting_the_constructor_refuses_is_said_before_the_trial_trains(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    import rl_zoo3.hyperparams_opt
+
+    from sb3_bonn.zoo.plugin import register
+
     register()
 
     def too_far(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict[str, Any]) -> dict[str, Any]:
