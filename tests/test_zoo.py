@@ -17,10 +17,22 @@ from stable_baselines3.common.utils import ConstantSchedule
 
 from sb3_bonn import BONN, RPG, evaluate
 from sb3_bonn.cli import main
-from sb3_bonn.zoo import HeldLinearSchedule
+from sb3_bonn.zoo import HeldLinearSchedule, apply_variants, parse_schedule, read_entry
 
 # rl-zoo3 is imported inside the tests: importing it replaces gymnasium's TimeLimit by its own
 # (which adds info["TimeLimit.truncated"]), and that must not reach the other test files.
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _gymnasium_time_limit_restored() -> Any:
+    import gymnasium
+
+    modules = (gymnasium.wrappers, gymnasium.wrappers.common, gymnasium.envs.registration)
+    saved = [(module, "TimeLimit", module.TimeLimit) for module in modules if hasattr(module, "TimeLimit")]
+    yield
+    for module, name, value in saved:
+        setattr(module, name, value)
+
 
 TINY = ["-params", "n_envs:2", "n_episodes:4", "--num-threads", "1", "--verbose", "0"]
 ZOO = [sys.executable, "-m", "sb3_bonn.cli", "zoo"]
@@ -44,15 +56,17 @@ def test_zoo_train_writes_its_layout_and_enjoy_and_plot_train_read_it(
     assert {"CartPole-v0.zip", "best_model.zip", "evaluations.npz", "0.monitor.csv", "1.monitor.csv",
             "rl_model_400_steps.zip"} <= {p.name for p in run.iterdir()}  # fmt: skip
     config = yaml.load((run / "CartPole-v0" / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
-    # The file's entry resolved for lambda 0.5: its variant's held rate and budget, the cost in the wrapper.
-    assert config["learning_rate"] == "lin_0.03_from_0.5"
-    assert config["n_timesteps"] == 8e6
+    # The file's entry resolved for lambda 0.5, epsilon 0 as sb3-bonn train resolves it: its variants'
+    # held rate and budget; the cost in the acquisition step.
+    expected = apply_variants(read_entry("bonn", "CartPole-v0"), epsilon=0.0, acquisition_cost=0.5)
+    assert (config["learning_rate"], config["n_timesteps"]) == (expected["learning_rate"], expected["n_timesteps"])
+    assert "_from_" in config["learning_rate"]  # the project's held schedule, which the zoo does not know
     assert config["vec_env_wrapper"] == [{ACQUISITION: {"acquisition_cost": 0.5, "low_level": None}}]
     assert "env_wrapper" not in config
     assert (config["n_envs"], config["n_episodes"]) == (2, 4)  # -params over the file
     model = BONN.load(run / "CartPole-v0.zip")
     assert model.num_timesteps >= 600
-    assert model.learning_rate(0.6) == pytest.approx(0.03)  # held for the first half
+    assert model.learning_rate(0.6) == pytest.approx(parse_schedule(expected["learning_rate"])(1.0))  # still held
 
     # The evaluation is the task reward (CartPole: the episode's length), not r - lambda * sigma,
     # and evaluate() on the model saved at that evaluation, seed 0, finds the same episodes.
