@@ -11,6 +11,7 @@ adapter, and :class:`AcquisitionVecEnv` does for a whole ``VecEnv`` what
 
 from __future__ import annotations
 
+import importlib
 import inspect
 from collections.abc import Sequence
 from typing import Any
@@ -229,13 +230,17 @@ class EnvMaker:
     through :class:`~sb3_bonn.ActionNoiseWrapper` (CartPole, LunarLander). Called, it makes one
     environment; :meth:`batched` makes the batched version where one exists.
 
-    :param env_id: a registered id.
+    :param env_id: a registered id, or ``module:id`` as ``gymnasium.make`` takes it: the module is
+        imported first, so that an environment it registers can be trained from the command line.
     :param epsilon: the probability that an action is replaced by a random one.
     :raises gymnasium.error.Error: for an id that is not registered.
     """
 
     def __init__(self, env_id: str, epsilon: float = 0.0) -> None:
-        spec = gym.spec(env_id)  # an unknown id fails here, before any work
+        module, _, name = env_id.rpartition(":")
+        if module:
+            importlib.import_module(module)
+        spec = gym.spec(name)  # an unknown id fails here, before any work
         self.env_id = env_id
         self.epsilon = check_epsilon(epsilon)
         creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
