@@ -185,6 +185,14 @@ def table1_epilog(results: str | Path = RESULTS_DIR / "table1.csv") -> str:
                        "  sb3-bonn benchmark table1 --rows Rooms3x3-v0:0.25 --algos rpg   # R-PG only"])  # fmt: skip
 
 
+ZOO_EXAMPLES = """examples:
+  sb3-bonn zoo train --algo bonn --env CartPole-v0 --seed 0 -f logs
+  sb3-bonn zoo enjoy --algo bonn --env CartPole-v0 -f logs --no-render
+  sb3-bonn zoo train --algo bonn --env CartPole-v0 -optimize --storage logs/bonn.log --study-name bonn
+  sb3-bonn zoo train -h      the zoo's own flags
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``sb3-bonn`` parser: every flag with its help and default, examples in each command's epilog."""
     parser = argparse.ArgumentParser(prog="sb3-bonn", description=DESCRIPTION, formatter_class=HelpFormatter,
@@ -260,7 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("--low-level", nargs="+", default=["position"], metavar="KEY_OR_INDEX",
                     help="the x of the setting set against blind (default: position)")  # fmt: skip
 
-    zo = sub.add_parser("zoo", add_help=False, help="rl-zoo3's scripts (train, enjoy, record_video, plots) with BONN and R-PG")
+    zo = sub.add_parser("zoo", add_help=False, help="rl-zoo3's scripts (train, enjoy, record_video, plots) with BONN and R-PG",
+                        description="rl-zoo3's scripts with bonn and rpg registered; the flags after the script are the zoo's.",
+                        epilog=ZOO_EXAMPLES, formatter_class=HelpFormatter)  # fmt: skip
     zo.add_argument("script", choices=[*ZOO_SCRIPTS, "install-pth"],
                     help="a zoo script (its flags follow); install-pth: python -m rl_zoo3.train finds bonn, rpg")  # fmt: skip
     zo.add_argument("zoo_args", nargs=argparse.REMAINDER, help="the script's flags, as rl-zoo3 takes them")
