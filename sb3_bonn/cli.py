@@ -269,7 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the x of the setting set against blind (default: position)")  # fmt: skip
 
     zo = sub.add_parser("zoo", add_help=False, help="rl-zoo3's scripts (train, enjoy, record_video, plots) with BONN and R-PG",
-                        description="rl-zoo3's scripts with bonn and rpg registered; the flags after the script are the zoo's.",
+                        description="rl-zoo3's scripts, bonn and rpg registered; the flags after the script are the zoo's.",
                         epilog=ZOO_EXAMPLES, formatter_class=HelpFormatter)  # fmt: skip
     zo.add_argument("script", choices=[*ZOO_SCRIPTS, "install-pth"],
                     help="a zoo script (its flags follow); install-pth: python -m rl_zoo3.train finds bonn, rpg")  # fmt: skip
