@@ -23,6 +23,7 @@ from sb3_bonn.bonn import BONN
 from sb3_bonn.common.callbacks import ProgressLine
 from sb3_bonn.common.evaluation import evaluate, evaluation_seed
 from sb3_bonn.zoo import ALGOS, build, load_model, make_env_source, parse_policy_kwargs
+from sb3_bonn.zoo.command import SCRIPTS as ZOO_SCRIPTS
 
 
 def parse_low_level(values: Sequence[str] | None) -> list[int] | list[str] | None:
@@ -185,6 +186,14 @@ def table1_epilog(results: str | Path = RESULTS_DIR / "table1.csv") -> str:
                        "  sb3-bonn benchmark table1 --rows Rooms3x3-v0:0.25 --algos rpg   # R-PG only"])  # fmt: skip
 
 
+ZOO_EXAMPLES = """examples:
+  sb3-bonn zoo train --algo bonn --env CartPole-v0 --seed 0 -f logs
+  sb3-bonn zoo enjoy --algo bonn --env CartPole-v0 -f logs --no-render
+  sb3-bonn zoo train --algo bonn --env CartPole-v0 -optimize --storage logs/bonn.log --study-name bonn
+  sb3-bonn zoo train -h      the zoo's own flags
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``sb3-bonn`` parser: every flag with its help and default, examples in each command's epilog."""
     parser = argparse.ArgumentParser(prog="sb3-bonn", description=DESCRIPTION, formatter_class=HelpFormatter,
@@ -263,6 +272,13 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("--seeds", type=count(1), default=3, help="seeds 0 .. N-1 of every point (default: 3)")
     pa.add_argument("--low-level", nargs="+", default=["position"], metavar="KEY_OR_INDEX",
                     help="the x of the setting set against blind (default: position)")  # fmt: skip
+
+    zo = sub.add_parser("zoo", add_help=False, help="rl-zoo3's scripts (train, enjoy, record_video, plots) with BONN and R-PG",
+                        description="rl-zoo3's scripts, bonn and rpg registered; the flags after the script are the zoo's.",
+                        epilog=ZOO_EXAMPLES, formatter_class=HelpFormatter)  # fmt: skip
+    zo.add_argument("script", choices=[*ZOO_SCRIPTS, "install-pth"],
+                    help="a zoo script (its flags follow); install-pth: python -m rl_zoo3.train finds bonn, rpg")  # fmt: skip
+    zo.add_argument("zoo_args", nargs=argparse.REMAINDER, help="the script's flags, as rl-zoo3 takes them")
 
     an = sub.add_parser("analyze", help="trajectories, t-SNE of options, the maze: figures and numbers",
                         description="Record episodes of a saved BONN model and write a PNG and a JSON of their numbers.",
@@ -370,6 +386,15 @@ def main(argv: Sequence[str] | None = None) -> None:
             print(json.dumps(result) if args.json else format_result(result))
         elif args.command == "benchmark":
             _benchmark(args)
+        elif args.command == "zoo":
+            if args.script == "install-pth":
+                from sb3_bonn.zoo.plugin import install_pth
+
+                print(f"wrote {install_pth()}")
+            else:
+                from sb3_bonn.zoo.command import run
+
+                run(args.script, args.zoo_args)
         elif args.command == "analyze":
             from sb3_bonn.analysis import analyze
 
