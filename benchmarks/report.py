@@ -337,29 +337,34 @@ MAX_PER_ROOM = 1.3
 MAZE_TARGETS = (0.95, 0.30, 0.70)
 
 # The figures of the options and the runs that made them (benchmarks/TUNING.md, "The options",
-# records each run's wall time as measured). ``numbers`` reads the figure's JSON.
+# records each run's wall time as measured). ``numbers`` reads the figure's JSON. They were trained
+# on the torch reference path, which the --set of each asks for.
 FIGURES: list[dict[str, Any]] = [
     dict(png="trajectories_Rooms3x3_position.png", what="Rooms3x3, x = position, λ 1, 25 M steps, seed 0",
-         train="python benchmarks/tune.py --algo bonn --env Rooms3x3-v0 --low-level position --seed 0 --timesteps 2.5e7 "
-               "--set cost_warmup=0.8 --save MODEL.zip", wall=2866,
+         train="sb3-bonn train --algo bonn --env Rooms3x3-v0 --low-level position --seed 0 --timesteps 2.5e7 "
+               "--set cost_warmup=0.8 batched=False \"policy_kwargs=dict(fast=False)\" --save MODEL.zip", wall=2866,
          analyze="sb3-bonn analyze trajectories MODEL.zip --env Rooms3x3-v0"),
     dict(png="tsne_Rooms3x3_position.png", what="the same Rooms3x3 model's option vectors",
          train="(the model above)", wall=None, analyze="sb3-bonn analyze tsne MODEL.zip --env Rooms3x3-v0"),
     dict(png="trajectories_Rooms2x2_position.png", what="Rooms2x2, x = position, λ 1, 4 M steps, seed 0",
-         train="python benchmarks/tune.py --algo bonn --env Rooms2x2-v0 --low-level position --seed 0 --timesteps 4e6 "
-               "--save MODEL.zip", wall=438, analyze="sb3-bonn analyze trajectories MODEL.zip --env Rooms2x2-v0"),
+         train="sb3-bonn train --algo bonn --env Rooms2x2-v0 --low-level position --seed 0 --timesteps 4e6 "
+               "--set batched=False \"policy_kwargs=dict(fast=False)\" --save MODEL.zip", wall=438,
+         analyze="sb3-bonn analyze trajectories MODEL.zip --env Rooms2x2-v0"),
     dict(png="tsne_Rooms2x2_position.png", what="the same Rooms2x2 model's option vectors",
          train="(the model above)", wall=None, analyze="sb3-bonn analyze tsne MODEL.zip --env Rooms2x2-v0"),
     dict(png="trajectories_Rooms2x2_dbonn.png", what="D-BONN (K = 9), Rooms2x2 blind, λ 1 after 2 M steps at 0, seed 0",
-         train="python benchmarks/tune.py --algo bonn --env Rooms2x2-v0 --seed 0 --timesteps 4e6 --save MODEL.zip "
-               "--set cost_delay=0.5 cost_warmup=0.3 \"policy_kwargs=dict(n_options=9)\"", wall=388, judged=False,
+         train="sb3-bonn train --algo bonn --env Rooms2x2-v0 --seed 0 --timesteps 4e6 --save MODEL.zip "
+               "--set cost_delay=0.5 cost_warmup=0.3 batched=False \"policy_kwargs=dict(n_options=9, fast=False)\"",
+         wall=388, judged=False,
          analyze="sb3-bonn analyze trajectories MODEL.zip --env Rooms2x2-v0"),
     dict(png="maze_gamma07.png", what="OracleMaze, x = surroundings, λ 1, gamma 0.7, 8 M steps, seed 0 (the file's settings)",
-         train="sb3-bonn train --algo bonn --env OracleMaze-v0 --seed 0 --save MODEL.zip", wall=1257,
+         train="sb3-bonn train --algo bonn --env OracleMaze-v0 --seed 0 --set batched=False "
+               "\"policy_kwargs=dict(fast=False)\" --save MODEL.zip", wall=1257,
          analyze="sb3-bonn analyze maze MODEL.zip"),
     dict(png="maze_8M.png", what="OracleMaze with the paper's gamma 0.99 and no entropy bonus, 8 M steps, seed 0 (superseded)",
-         train="python benchmarks/tune.py --algo bonn --env OracleMaze-v0 --seed 0 --timesteps 8e6 --save MODEL.zip "
-               "--set gamma=0.99 ent_coef=0 gate_ent_coef=0", wall=1331, analyze="sb3-bonn analyze maze MODEL.zip"),
+         train="sb3-bonn train --algo bonn --env OracleMaze-v0 --seed 0 --timesteps 8e6 --save MODEL.zip "
+               "--set gamma=0.99 ent_coef=0 gate_ent_coef=0 batched=False \"policy_kwargs=dict(fast=False)\"",
+         wall=1331, analyze="sb3-bonn analyze maze MODEL.zip"),
 ]  # fmt: skip
 
 
