@@ -5,7 +5,6 @@ from __future__ import annotations
 import io
 import warnings
 from collections import deque
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar, Literal, TypeVar
 
@@ -13,22 +12,19 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
-from stable_baselines3.common.env_util import is_wrapped, make_vec_env
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import MaybeCallback, Schedule
 from stable_baselines3.common.utils import check_for_correct_spaces, safe_mean
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
+from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns, gae_advantages
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
-from sb3_bonn.common.vec_env import EnvMaker, GymnasiumVecEnv
+from sb3_bonn.common.vec_env import EnvSource, env_copies, vectorize
 
 Baseline = Literal["moving_average", "value", "none"]
-EnvSource = GymEnv | str | EnvMaker | Callable[[], gym.Env]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
 
 
@@ -116,87 +112,6 @@ class EpisodeTally:
         return episode
 
 
-class _StepInfos(list):  # type: ignore[type-arg]
-    """
-    A ``DummyVecEnv``'s per-step info dicts, whose deep copy is a copy of each dict.
-
-    ``DummyVecEnv.step_wait`` returns ``deepcopy(self.buf_infos)``: on these small environments
-    that deep copy took a third of the training time. Each step puts a new dict from the
-    environment in the list, so copying the dicts keeps what the deep copy is for (the caller's
-    infos are not changed by later steps) unless an environment mutates the values it returned.
-    """
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> list[dict[str, Any]]:
-        return [dict(info) for info in self]
-
-
-class EpisodeVecEnv(DummyVecEnv):
-    """
-    SB3's ``DummyVecEnv``, returning each step's infos as copies of the dicts (:class:`_StepInfos`).
-
-    :param env_fns: functions that make the environments.
-    """
-
-    def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
-        super().__init__(env_fns)
-        self.buf_infos = _StepInfos(self.buf_infos)
-
-
-def env_copies(env: EnvSource, n_envs: int) -> int:
-    """
-    How many environments :func:`vectorize` makes of ``env``.
-
-    :param env: the environment source.
-    :param n_envs: copies of an id or of a function.
-    """
-    return env.num_envs if isinstance(env, VecEnv) else 1 if isinstance(env, gym.Env) else n_envs
-
-
-def vectorize(
-    env: EnvSource,
-    n_envs: int = 1,
-    seed: int | None = None,
-    verbose: int = 0,
-    batched: bool = True,
-) -> VecEnv:
-    """
-    An id, an :class:`~sb3_bonn.common.vec_env.EnvMaker` or a function making an environment
-    (``n_envs`` copies), a plain environment (one), or a ``VecEnv`` (as it is), as a monitored
-    ``VecEnv``.
-
-    An id or an ``EnvMaker`` whose environment has a batched form (``sb3_bonn_envs.make_batched``:
-    CartPole, the rooms, the maze) becomes that batched environment behind
-    :class:`~sb3_bonn.common.vec_env.GymnasiumVecEnv` and SB3's ``VecMonitor``, its copies seeded
-    ``seed, seed + 1, ...`` as ``make_vec_env`` seeds its copies, so that copy ``i`` lives the
-    episodes the ``DummyVecEnv`` of single environments would. Otherwise the ``Monitor`` sits on
-    each copy, as ``make_vec_env`` puts it. Either way SB3's episode statistics
-    (``rollout/ep_rew_mean``, ``evaluate_policy``, ``EvalCallback``) are the task's reward, not
-    BONN's budgeted one, which is added above them.
-
-    :param env: the environment source.
-    :param n_envs: copies of an id or of a function.
-    :param seed: the environments' seed (a ``VecEnv`` is seeded too).
-    :param verbose: SB3's verbosity, for the wrapping of a plain environment.
-    :param batched: use the batched form where there is one (``False``: one environment object per copy).
-    """
-    maker = EnvMaker(env) if isinstance(env, str) else env if isinstance(env, EnvMaker) else None
-    vector = maker.batched(n_envs) if maker is not None and batched else None
-    if vector is not None:
-        vec_env: VecEnv = VecMonitor(GymnasiumVecEnv(vector))
-    elif isinstance(env, str) or (callable(env) and not isinstance(env, (gym.Env, VecEnv))):
-        # make_vec_env asks an id for rgb_array rendering by default; training never renders, and
-        # an unrendered LunarLander keeps every engine particle alive, slowing its physics ~10x.
-        env_kwargs = {"render_mode": None} if isinstance(env, str) else None
-        return make_vec_env(env, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, vec_env_cls=EpisodeVecEnv)
-    elif isinstance(env, VecEnv):
-        vec_env = env
-    else:
-        vec_env = BaseAlgorithm._wrap_env(env if is_wrapped(env, Monitor) else Monitor(env), verbose)
-    if seed is not None:
-        vec_env.seed(seed)
-    return vec_env
-
-
 class EpisodicPolicyGradient(OnPolicyAlgorithm):
     """
     REINFORCE on batches of complete episodes with whole-episode backpropagation through time:
@@ -261,7 +176,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         ``VecEnv`` given as it is must hold that many when ``n_envs > 1``, and a plain
         environment is one.
     :param batched: make an id's copies as its batched environment where it has one
-        (``sb3_bonn_envs.make_batched``: CartPole, the rooms, the maze; see :func:`vectorize`);
+        (``sb3_bonn_envs.make_batched``: CartPole, the rooms, the maze; see :func:`~sb3_bonn.common.vec_env.vectorize`);
         ``False``: one environment object per copy in SB3's ``DummyVecEnv``.
     :param stats_window_size: number of episodes the ``rollout/`` statistics average over.
     :param tensorboard_log: TensorBoard log folder (``None``: no logging).
@@ -388,7 +303,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             ``VecEnv`` (used as it is).
         :param n_envs: number of copies of an id or a function.
         :param seed: seed of the copies.
-        :param batched: take an environment's batched form where it has one (see :func:`vectorize`;
+        :param batched: take an environment's batched form where it has one (see :func:`~sb3_bonn.common.vec_env.vectorize`;
             ``None``: the model's ``batched``).
         :return: the vectorised environment.
         """

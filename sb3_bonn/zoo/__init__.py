@@ -22,8 +22,8 @@ from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_bonn.bonn import BONN
-from sb3_bonn.common.episodic import EpisodicPolicyGradient, vectorize
-from sb3_bonn.common.vec_env import EnvMaker
+from sb3_bonn.common.episodic import EpisodicPolicyGradient
+from sb3_bonn.common.vec_env import EnvMaker, vectorize
 from sb3_bonn.rpg import RPG
 
 # RecurrentPPO is the peer a user would pick instead: an LSTM policy on the full observation.
