@@ -151,6 +151,12 @@ def test_the_recurrence_gradients_are_autograds() -> None:
 
         assert th.autograd.gradcheck(by_kernel, (x.requires_grad_(True), y.requires_grad_(True)))
 
+        # The recurrent weights too: gradcheck perturbs them in place, where the kernels' views see it.
+        def by_weights(w_act: th.Tensor, w_opt: th.Tensor, use_gru: bool = use_gru) -> th.Tensor:
+            return by_kernel(x.detach(), y.detach(), use_gru)
+
+        assert th.autograd.gradcheck(by_weights, (actor.weight_hh, option.weight_hh), check_undefined_grad=False)
+
 
 def test_gru_cell_is_torchs() -> None:
     cell = th.nn.GRUCell(3, 4)

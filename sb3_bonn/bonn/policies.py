@@ -408,29 +408,33 @@ class BonnKernel(PolicyKernel):
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
         h_prev, o_last, counters = state
         x_repr = np.maximum(K.linear(np.asarray(obs["x"], dtype=np.float32), *self.x_layer), 0.0)
-        y = np.asarray(obs["y"], dtype=np.float32)
-        y_repr = y if self.y_layer is None else np.maximum(K.linear(y, *self.y_layer), 0.0)
         logit = self._gate_logit(np.concatenate([h_prev, x_repr], axis=-1), counters[:, 1])
         sigma, log_p = K.sample_bernoulli(logit, uniforms[:, 0], deterministic)
         if "can_acquire" in obs:
             allowed = np.asarray(obs["can_acquire"])[:, 0] > 0
             sigma, log_p = sigma * allowed, log_p * allowed
-        acquired = sigma.astype(bool)[:, None]
         current = counters[:, 0].astype(np.int64)
-        option_in = np.concatenate([x_repr, y_repr], axis=-1)
-        if self.policy.n_options is not None:
-            scores = K.linear(option_in, *self.option_layer) @ self.embeddings.T
-            index, log_p_index = K.sample_categorical(scores, uniforms[:, 1], deterministic)
-            log_p = log_p + sigma * log_p_index
-            option = self.embeddings[index]
-            current = np.where(sigma == 1, index + 1, current)
-        elif self.option_gru is not None:
-            option, _ = self.option_gru.forward(self.option_gru.input_part(option_in), o_last)
-        else:
-            option = np.tanh(K.linear(option_in, *self.option_layer))
+        # The option model runs on the rows that acquire only: elsewhere its output is never
+        # selected, and a step costs what its calls cost, so the few rows are nearly free.
+        rows = np.flatnonzero(sigma)
+        option = o_last.copy()
+        if rows.size:
+            y = np.asarray(obs["y"])[rows].astype(np.float32)
+            y_repr = y if self.y_layer is None else np.maximum(K.linear(y, *self.y_layer), 0.0)
+            option_in = np.concatenate([x_repr[rows], y_repr], axis=-1)
+            if self.policy.n_options is not None:
+                scores = K.linear(option_in, *self.option_layer) @ self.embeddings.T
+                index, log_p_index = K.sample_categorical(scores, uniforms[rows, 1], deterministic)
+                log_p[rows] += log_p_index
+                option[rows] = self.embeddings[index]
+                current[rows] = index + 1
+            elif self.option_gru is not None:
+                option[rows], _ = self.option_gru.forward(self.option_gru.input_part(option_in), o_last[rows])
+            else:
+                option[rows] = np.tanh(K.linear(option_in, *self.option_layer))
         h_act, _ = self.actor.forward(self.actor.input_part(x_repr), h_prev)
-        h = np.where(acquired, option, h_act)
-        o_last = np.where(acquired, option, o_last)
+        h = np.where(sigma.astype(bool)[:, None], option, h_act)
+        o_last = option
         action, log_p_action = K.sample_categorical(K.linear(h, *self.action), uniforms[:, 2], deterministic)
         columns = [sigma, action] if self.policy.n_options is None else [sigma, action, current - 1]
         counters = np.stack([current.astype(np.float32), counters[:, 1] + 1], axis=-1)

@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns, gae_advantages
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
-from sb3_bonn.common.vec_env import EnvSource, env_copies, vectorize
+from sb3_bonn.common.vec_env import AcquisitionVecEnv, EnvSource, env_copies, vectorize
 
 Baseline = Literal["moving_average", "value", "none"]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
@@ -421,7 +421,10 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             callback.update_locals(locals())
             if not callback.on_step():
                 return False
-            task_rewards = np.array([info.get("task_reward", r) for info, r in zip(infos, rewards, strict=True)])
+            if isinstance(env, AcquisitionVecEnv):  # its infos' task rewards as one array
+                task_rewards = env.task_rewards
+            else:
+                task_rewards = np.array([info.get("task_reward", r) for info, r in zip(infos, rewards, strict=True)])
             rollout_buffer.add(obs, actions, rewards, task_rewards, log_probs)
             tally.add(slice(None), task_rewards, self.policy.acquisitions(actions))
             for idx in np.flatnonzero(dones):

@@ -139,18 +139,15 @@ class GruCell:
         n = np.tanh(gi[:, 2 * size :] + r * gh_n)
         return n + z * (h - n), (h, r, z, n, gh_n)
 
-    def backward(
-        self, grad: np.ndarray, cache: tuple[np.ndarray, ...], grad_weight_hh: np.ndarray, grad_bias_hh: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def backward(self, grad: np.ndarray, cache: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
-        The gradients of the step's input part and of ``h`` from that of ``h'``; those of
-        ``W_hh`` and ``b_hh`` are added to the arrays given.
+        The gradients of the step's input part, of its hidden part ``W_h h + b_h`` and of ``h``
+        from that of ``h'``. Those of ``W_hh`` and ``b_hh`` follow from the hidden part's
+        (:meth:`weight_grads`), for a whole sequence at once.
 
         :param grad: the gradient of ``h'``, ``(n, H)``.
         :param cache: what :meth:`forward` returned beside ``h'``.
-        :param grad_weight_hh: ``(3 H, H)``, accumulated into.
-        :param grad_bias_hh: ``(3 H,)``, accumulated into.
-        :return: the gradients of ``gi`` ``(n, 3 H)`` and of ``h`` ``(n, H)``.
+        :return: the gradients of ``gi`` ``(n, 3 H)``, of ``gh`` ``(n, 3 H)`` and of ``h`` ``(n, H)``.
         """
         h, r, z, n, gh_n = cache
         d_n = grad * (1.0 - z) * (1.0 - n * n)
@@ -158,19 +155,63 @@ class GruCell:
         d_r = d_n * gh_n * r * (1.0 - r)
         d_gi = np.concatenate([d_r, d_z, d_n], axis=-1)
         d_gh = np.concatenate([d_r, d_z, d_n * r], axis=-1)
-        grad_weight_hh += d_gh.T @ h
-        grad_bias_hh += d_gh.sum(axis=0)
-        return d_gi, grad * z + d_gh @ self.weight_hh
+        return d_gi, d_gh, grad * z + d_gh @ self.weight_hh
+
+    @staticmethod
+    def weight_grads(d_gh: np.ndarray, caches: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, np.ndarray]:
+        """
+        The gradients of ``W_hh`` and ``b_hh`` over a sequence: ``sum_t d_gh_t^T h_t`` and
+        ``sum_t d_gh_t``, one product over every step instead of one per step.
+
+        :param d_gh: the hidden parts' gradients, ``(T, n, 3 H)``.
+        :param caches: the steps' caches, in order.
+        """
+        h = np.stack([cache[0] for cache in caches])
+        flat = d_gh.reshape(-1, d_gh.shape[-1])
+        # Through torch, which keeps to its own thread setting: a product this long would start
+        # numpy's BLAS threads, which spin on a core the other runs need.
+        weight = (th.from_numpy(flat).T @ th.from_numpy(h.reshape(-1, h.shape[-1]))).numpy()
+        return weight, flat.sum(axis=0)
+
+
+class _GruSequence(th.autograd.Function):
+    """A ``GRUCell`` run over a sequence from ``h_{-1} = 0``, forward and backward in numpy: one autograd node."""
+
+    @staticmethod
+    def forward(  # type: ignore[override]
+        ctx: Any, gi: th.Tensor, weight_hh: th.Tensor, bias_hh: th.Tensor, cell: GruCell
+    ) -> th.Tensor:
+        inputs = as_array(gi)
+        length, batch = inputs.shape[:2]
+        h = np.zeros((batch, cell.size), dtype=inputs.dtype)
+        out = np.empty((length, batch, cell.size), dtype=inputs.dtype)
+        caches = []
+        for k in range(length):
+            h, cache = cell.forward(inputs[k], h)
+            out[k] = h
+            caches.append(cache)
+        ctx.caches, ctx.cell = caches, cell
+        return th.from_numpy(out)
+
+    @staticmethod
+    def backward(ctx: Any, grad_h: th.Tensor) -> tuple[Any, ...]:  # type: ignore[override]
+        cell, caches = ctx.cell, ctx.caches
+        g_out = as_array(grad_h)
+        length, batch, size = g_out.shape
+        d_gi = np.empty((length, batch, 3 * size), dtype=g_out.dtype)
+        d_gh = np.empty_like(d_gi)
+        d_h = np.zeros((batch, size), dtype=g_out.dtype)
+        for k in range(length - 1, -1, -1):
+            d_gi[k], d_gh[k], d_h = cell.backward(g_out[k] + d_h, caches[k])
+        d_w, d_b = cell.weight_grads(d_gh, caches)
+        return th.from_numpy(d_gi), th.from_numpy(d_w), th.from_numpy(d_b), None
 
 
 class _Recurrence(th.autograd.Function):
     """
-    BONN's actor recurrence over a padded batch (Section 4.1), forward and backward in numpy.
-
-    ``h_t = o_t`` where ``sigma_t = 1``, else ``h_t = gru_act(x_t, h_{t-1})``, from ``h_{-1} = 0``.
-    The options ``o_t`` are given (the feed-forward option model, D-BONN's embeddings, or nothing
-    for a plain GRU), or computed by the option GRU from the last option,
-    ``o_t = gru_opt([x_t, y_t], o_last)``, with ``o_last`` replaced only where ``sigma_t = 1``.
+    BONN's actor recurrence over a padded batch (Section 4.1), forward and backward in numpy:
+    ``h_t = o_t`` where ``sigma_t = 1``, else ``h_t = gru_act(x_t, h_{t-1})``, from ``h_{-1} = 0``,
+    the options ``o_t`` given.
     """
 
     @staticmethod
@@ -181,68 +222,79 @@ class _Recurrence(th.autograd.Function):
         weight_hh_act: th.Tensor,
         bias_hh_act: th.Tensor,
         options: th.Tensor,
-        weight_hh_opt: th.Tensor,
-        bias_hh_opt: th.Tensor,
-        cells: tuple[GruCell, GruCell | None],
+        actor: GruCell,
     ) -> th.Tensor:
-        actor, option_gru = cells
         s = as_array(sigma).astype(bool)[..., None]
         gi = as_array(gi_act)
         opts = as_array(options)
         horizon, batch = s.shape[:2]
         h = np.zeros((batch, actor.size), dtype=gi.dtype)
-        o_last = np.zeros_like(h)
         out = np.empty((horizon, batch, actor.size), dtype=gi.dtype)
-        caches: list[tuple[Any, Any]] = []
+        caches = []
         for t in range(horizon):
-            h_act, cache_act = actor.forward(gi[t], h)
-            cache_opt = None
-            if option_gru is None:
-                option = opts[t]
-            else:
-                option, cache_opt = option_gru.forward(opts[t], o_last)
-                o_last = np.where(s[t], option, o_last)
-            h = np.where(s[t], option, h_act)
+            h_act, cache = actor.forward(gi[t], h)
+            h = np.where(s[t], opts[t], h_act)
             out[t] = h
-            caches.append((cache_act, cache_opt))
-        ctx.caches, ctx.cells, ctx.s = caches, cells, s
+            caches.append(cache)
+        ctx.caches, ctx.actor, ctx.s = caches, actor, s
         return th.from_numpy(out)
 
     @staticmethod
     def backward(ctx: Any, grad_h: th.Tensor) -> tuple[Any, ...]:  # type: ignore[override]
-        actor, option_gru = ctx.cells
-        s, caches = ctx.s, ctx.caches
+        actor, s, caches = ctx.actor, ctx.s, ctx.caches
         g_out = as_array(grad_h)
         horizon, batch, size = g_out.shape
         d_gi_act = np.empty((horizon, batch, 3 * size), dtype=g_out.dtype)
-        d_w_act, d_b_act = np.zeros_like(actor.weight_hh), np.zeros_like(actor.bias_hh)
-        d_options = np.empty((horizon, batch, size if option_gru is None else 3 * size), dtype=g_out.dtype)
-        if option_gru is not None:
-            d_w_opt, d_b_opt = np.zeros_like(option_gru.weight_hh), np.zeros_like(option_gru.bias_hh)
+        d_gh_act = np.empty_like(d_gi_act)
+        d_options = np.empty((horizon, batch, size), dtype=g_out.dtype)
         d_h = np.zeros((batch, size), dtype=g_out.dtype)  # into h_t from the steps after t
-        d_o_last = np.zeros_like(d_h)  # into o_last_t from the steps after t
         for t in range(horizon - 1, -1, -1):
-            cache_act, cache_opt = caches[t]
             g = g_out[t] + d_h
             # h_t = where(s, o_t, h_act): where() passes the gradient to the branch it selected.
-            d_h_act = np.where(s[t], 0.0, g)
-            d_gi_act[t], d_h = actor.backward(d_h_act, cache_act, d_w_act, d_b_act)
-            if option_gru is None:
-                d_options[t] = np.where(s[t], g, 0.0)
-            else:
-                d_option = np.where(s[t], g + d_o_last, 0.0)
-                d_options[t], d_o_prev = option_gru.backward(d_option, cache_opt, d_w_opt, d_b_opt)
-                d_o_last = np.where(s[t], 0.0, d_o_last) + d_o_prev
-        grads_opt = (th.from_numpy(d_w_opt), th.from_numpy(d_b_opt)) if option_gru is not None else (None, None)
+            d_options[t] = np.where(s[t], g, 0.0)
+            d_gi_act[t], d_gh_act[t], d_h = actor.backward(np.where(s[t], 0.0, g), caches[t])
+        d_w_act, d_b_act = actor.weight_grads(d_gh_act, caches)
         return (
             None,
             th.from_numpy(d_gi_act),
             th.from_numpy(d_w_act),
             th.from_numpy(d_b_act),
             th.from_numpy(d_options),
-            *grads_opt,
             None,
         )
+
+
+def _hh(cell: th.nn.Module) -> tuple[th.Tensor, th.Tensor]:
+    suffix = "" if isinstance(cell, th.nn.GRUCell) else "_l0"
+    return getattr(cell, f"weight_hh{suffix}"), getattr(cell, f"bias_hh{suffix}")
+
+
+def option_chain(sigma: th.Tensor, gi_opt: th.Tensor, option_gru: th.nn.GRUCell) -> th.Tensor:
+    """
+    The options of the option GRU over a padded batch, ``(T, B, H)``:
+    ``o_t = gru_opt([x_t, y_t], o_last)`` at the acquisitions, ``o_last`` the option of the
+    episode's previous acquisition (0 before the first).
+
+    The option GRU's state moves only at acquisitions, so its recurrence runs over each episode's
+    acquisitions in order (``k = 0, 1, ...``), at most as many steps as the batch's most
+    acquisitions in one episode, not over every time step: at an obs rate of 5% a twentieth of
+    the calls. Where ``sigma_t = 0`` the value is a placeholder that the actor's ``where`` never
+    selects, and the cell's inputs (so ``y``) there reach nothing.
+
+    :param sigma: ``(T, B)`` acquisition choices.
+    :param gi_opt: the option GRU's input part ``W_i [x_t, y_t] + b_i``, ``(T, B, 3 H)``.
+    :param option_gru: the option GRU.
+    """
+    horizon, batch = sigma.shape
+    rank = sigma.cumsum(0) - 1  # the acquisition's place among its episode's, where sigma = 1
+    n_chain = int(rank[-1].max().item()) + 1 if horizon else 0
+    if n_chain == 0:
+        return gi_opt.new_zeros((horizon, batch, option_gru.hidden_size))
+    t_idx, b_idx = th.nonzero(sigma, as_tuple=True)
+    k_idx = rank[t_idx, b_idx]
+    chain_in = gi_opt.new_zeros((n_chain, batch, gi_opt.shape[-1])).index_put((k_idx, b_idx), gi_opt[t_idx, b_idx])
+    chain = _GruSequence.apply(chain_in, *_hh(option_gru), GruCell(option_gru))
+    return chain[rank.clamp(min=0), th.arange(batch, device=sigma.device)]
 
 
 def recurrence(
@@ -254,7 +306,8 @@ def recurrence(
 ) -> th.Tensor:
     """
     The states ``h_t`` ``(T, B, H)`` of BONN's actor over a padded batch, differentiable (see
-    :class:`_Recurrence`): one autograd node for the whole recurrence.
+    :class:`_Recurrence`): one autograd node for the actor's recurrence, and one for the option
+    GRU's (:func:`option_chain`).
 
     :param sigma: ``(T, B)`` acquisition choices (0 everywhere: a plain GRU).
     :param gi_act: the actor GRU's input part ``W_i x_t + b_i``, ``(T, B, 3 H)``.
@@ -263,11 +316,6 @@ def recurrence(
         ``W_i [x_t, y_t] + b_i`` ``(T, B, 3 H)``.
     :param option_gru: the option GRU, ``None`` for given options.
     """
-    suffix = "" if isinstance(actor, th.nn.GRUCell) else "_l0"
-    w_act, b_act = getattr(actor, f"weight_hh{suffix}"), getattr(actor, f"bias_hh{suffix}")
-    if option_gru is None:
-        w_opt, b_opt, cell_opt = th.zeros(0), th.zeros(0), None
-    else:
-        w_opt, b_opt, cell_opt = option_gru.weight_hh, option_gru.bias_hh, GruCell(option_gru)
-    cells = (GruCell(actor), cell_opt)
-    return _Recurrence.apply(sigma, gi_act.contiguous(), w_act, b_act, options.contiguous(), w_opt, b_opt, cells)
+    if option_gru is not None:
+        options = option_chain(sigma, options, option_gru)
+    return _Recurrence.apply(sigma, gi_act.contiguous(), *_hh(actor), options.contiguous(), GruCell(actor))

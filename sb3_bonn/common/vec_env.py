@@ -87,8 +87,8 @@ class GymnasiumVecEnv(VecEnv):
                 self.reset_infos[i] = step_infos[i]
                 step_infos[i] = finals[i]
                 step_infos[i]["terminal_observation"] = infos["final_obs"][i]
-        for i, info in enumerate(step_infos):
-            info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        for info, cut in zip(step_infos, (np.asarray(truncated) & ~np.asarray(terminated)).tolist(), strict=True):
+            info["TimeLimit.truncated"] = cut
         return obs, np.asarray(rewards, dtype=np.float32), dones, step_infos
 
     def _check_obs(self, obs: Any, where: str) -> None:
@@ -192,6 +192,8 @@ class AcquisitionVecEnv(VecEnvWrapper):
         self._sigma = np.zeros(self.num_envs, dtype=np.int64)
         self._a = np.zeros(self.num_envs, dtype=np.int64)
         self._used = np.zeros(self.num_envs, dtype=np.int64)
+        # The last step's task rewards (also each info's "task_reward"), for the collection to read at once.
+        self.task_rewards = np.zeros(self.num_envs, dtype=np.float64)
 
     def reset(self) -> VecEnvObs:
         obs = self.venv.reset()
@@ -231,6 +233,7 @@ class AcquisitionVecEnv(VecEnvWrapper):
         for info, reward, sigma in zip(infos, rewards.tolist(), self._sigma.tolist(), strict=True):
             info["task_reward"] = reward
             info["acquired"] = sigma
+        self.task_rewards = np.asarray(rewards, dtype=np.float64)
         self._prev_action = np.where(dones[:, None], 0.0, taken).astype(np.float32)
         self._used = np.where(dones, 0, self._used)
         budgeted = (rewards.astype(np.float64) - self.acquisition_cost * self._sigma).astype(np.float32)
