@@ -515,6 +515,37 @@ def test_vectorize_copies_each_steps_infos() -> None:
     assert "terminal_observation" in infos[int(np.flatnonzero(dones)[0])]
 
 
+class _CountSteps(gym.Wrapper):
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.steps = 0
+
+    def step(self, action):
+        self.steps += 1
+        return self.env.step(action)
+
+
+@pytest.mark.parametrize("algo", ["bonn", "rpg"])
+def test_copies_that_owe_no_episode_are_paused_not_stepped(algo: str) -> None:
+    # Six episodes from four copies of single environments: copies 0 and 1 record two each, 2 and
+    # 3 one each. A copy whose share is done waits without stepping, so the environments' own
+    # step counts are the recorded steps, and num_timesteps is what they took.
+    envs = [lambda: _CountSteps(gym.make("CartPole-v1")) for _ in range(4)]
+    vec_env = EpisodeVecEnv(envs)
+    model = (BONN("BonnPolicy", vec_env, acquisition_cost=0.5, n_episodes=6, seed=0) if algo == "bonn"
+             else RPG("GruPolicy", vec_env, n_episodes=6, seed=0))  # fmt: skip
+    model.learn(1)
+    counted = [env.get_wrapper_attr("steps") for env in vec_env.envs]
+    recorded = sum(int(info["l"]) for info in model.ep_info_buffer)
+    assert len(model.ep_info_buffer) == 6
+    assert sum(counted) == recorded == model.num_timesteps
+    # The next collection steps every copy again.
+    model.learn(1, reset_num_timesteps=False)
+    counted = [env.get_wrapper_attr("steps") for env in vec_env.envs]
+    assert len(model.ep_info_buffer) == 12
+    assert sum(counted) == model.num_timesteps == sum(int(i["l"]) for i in model.ep_info_buffer)
+
+
 def test_monitor_sees_the_task_reward_whatever_the_source() -> None:
     # Always acquiring at lambda 0.5: SB3's episode statistics are CartPole's 1 a step, from an
     # id (batched), a plain environment and a plain VecEnv alike, not the budgeted 0.5 a step.

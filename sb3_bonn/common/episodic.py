@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns, gae_advantages
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
-from sb3_bonn.common.vec_env import AcquisitionVecEnv, EnvSource, env_copies, vectorize
+from sb3_bonn.common.vec_env import AcquisitionVecEnv, EnvSource, env_copies, pausable, vectorize
 
 Baseline = Literal["moving_average", "value", "none"]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
@@ -139,9 +139,11 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
     Episodes and updates: every collection starts by resetting the environments, and the first
     ``n_episodes`` episodes started are recorded whole, so every episode an update learns from
     was sampled entirely with the parameters of that update and short episodes are not
-    favoured. An environment that has finished its share keeps stepping (a ``VecEnv`` steps
-    all its environments together) while the others finish; those steps belong to no recorded
-    episode, are counted in ``num_timesteps`` and are dropped. A time-limit truncation ends an
+    favoured. An environment that has finished its share waits for the others: the copies of
+    single environments (SB3's ``DummyVecEnv`` as :func:`~sb3_bonn.common.vec_env.vectorize`
+    makes it) are paused, not stepped, and cost nothing; a batched environment steps all its
+    copies in one call, and those steps belong to no recorded episode, are counted in
+    ``num_timesteps`` (as every step the environment took) and are dropped. A time-limit truncation ends an
     episode like a termination: the objective is the paper's finite-horizon return.
 
     :param policy: the policy (an alias in ``policy_aliases`` or an
@@ -411,11 +413,15 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         recording = np.arange(n_envs) < n_rollout_steps
         n_started = int(recording.sum())
         tally = EpisodeTally(n_envs)
+        # A copy of single environments that owes no more episodes is paused, not stepped: its
+        # steps would be paid for and thrown away (the next collection resets every copy).
+        copies = pausable(env)
+        stepped = n_envs if copies is None else copies.pause(np.flatnonzero(~recording))
         check_finite("observations", obs, self.num_timesteps)
         while recording.any():
             actions, log_probs = act(obs)
             new_obs, rewards, dones, infos = env.step(self.policy.env_actions(actions))
-            self.num_timesteps += n_envs
+            self.num_timesteps += stepped
             check_finite("rewards", rewards, self.num_timesteps)
             check_finite("observations", new_obs, self.num_timesteps)
             callback.update_locals(locals())
@@ -436,6 +442,8 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
                     self._episode_num += 1
                     recording[idx] = n_started < n_rollout_steps
                     n_started += int(recording[idx])
+                    if copies is not None and not recording[idx]:
+                        stepped = copies.pause([idx])
             if dones.any():
                 act.reset(dones)
             obs = new_obs

@@ -16,7 +16,7 @@ from __future__ import annotations
 import importlib
 import inspect
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -301,9 +301,23 @@ class _StepInfos(list):  # type: ignore[type-arg]
         return [dict(info) for info in self]
 
 
+class _Held(gym.Wrapper[Any, Any, Any, Any]):
+    """A paused copy of :class:`EpisodeVecEnv`: its steps change nothing and return the observation it was paused at."""
+
+    def __init__(self, env: gym.Env, obs: Any) -> None:
+        super().__init__(env)
+        self.held_obs = obs
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        return self.held_obs, 0.0, False, False, {}
+
+
 class EpisodeVecEnv(DummyVecEnv):
     """
-    SB3's ``DummyVecEnv``, returning each step's infos as copies of the dicts (:class:`_StepInfos`).
+    SB3's ``DummyVecEnv`` for a collection of whole episodes: each step's infos are copies of the
+    dicts (:class:`_StepInfos`), integer actions reach the environments as Python ints (a
+    ``Discrete`` space checks those at a fraction of a numpy scalar's cost), and copies can be
+    paused until the next reset (:meth:`pause`).
 
     :param env_fns: functions that make the environments.
     """
@@ -311,6 +325,42 @@ class EpisodeVecEnv(DummyVecEnv):
     def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
         super().__init__(env_fns)
         self.buf_infos = _StepInfos(self.buf_infos)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        self.actions = actions.tolist() if actions.ndim == 1 and actions.dtype.kind in "iu" else actions
+
+    def pause(self, indices: Sequence[int]) -> int:
+        """
+        Stop stepping these copies until the next :meth:`reset`: a collection that needs no more
+        episodes from a copy does not pay for its steps. A paused copy's step returns the
+        observation it was paused at, a reward of 0, no end and no info, without calling the
+        environment.
+
+        :param indices: the copies.
+        :return: the copies still stepped.
+        """
+        for i in indices:
+            if not isinstance(self.envs[i], _Held):
+                obs = {k: self.buf_obs[k][i].copy() for k in self.keys}
+                self.envs[i] = _Held(self.envs[i], obs[None] if self.keys == [None] else obs)
+        return sum(not isinstance(env, _Held) for env in self.envs)
+
+    def reset(self) -> VecEnvObs:
+        self.envs = [env.env if isinstance(env, _Held) else env for env in self.envs]
+        return super().reset()
+
+
+def pausable(env: VecEnv) -> EpisodeVecEnv | None:
+    """
+    The :class:`EpisodeVecEnv` whose copies a collection may pause: ``env`` itself, or the one
+    right under an :class:`AcquisitionVecEnv`. ``None`` for any other stack, whose wrappers
+    (observation normalisers, frame stacks) would read a paused copy's held observations as new.
+
+    :param env: the training environment.
+    """
+    inner = env.venv if isinstance(env, AcquisitionVecEnv) else env
+    return inner if isinstance(inner, EpisodeVecEnv) else None
 
 
 def env_copies(env: EnvSource, n_envs: int) -> int:
