@@ -86,3 +86,12 @@ def test_a_recurrent_ppo_run_is_not_checkpointed(tmp_path: Path) -> None:
     row = execute(spec, None, None, tmp_path / "ppo.pkl")
     assert row["timesteps"] >= 64
     assert not (tmp_path / "ppo.pkl").exists()
+
+
+def test_a_sweeps_run_writes_its_progress_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # What Ray passes on to the sweep's output: the run's steps, reward, obs and its time so far.
+    spec = RunSpec("CartPole-v1", "bonn", 0, acquisition_cost=0.5, timesteps=64)
+    row = execute(spec, None, None, tmp_path / "bonn.pkl")
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith(spec.run_name)]
+    assert lines, "no progress line"
+    assert f"{row['timesteps']:,}/" in lines[-1] and " obs " in lines[-1] and "so far" in lines[-1]

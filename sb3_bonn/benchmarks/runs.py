@@ -25,6 +25,7 @@ FIELDS = [
 EVAL_EPISODES = 100  # the authors' protocol
 RESULTS_DIR = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
 CHECKPOINT_EVERY = 600.0  # seconds between two checkpoints of a run (:func:`execute`)
+PROGRESS_EVERY = 15.0  # seconds between two progress lines of a run (:func:`execute`)
 
 
 @dataclass(frozen=True)
@@ -130,6 +131,9 @@ def execute(
 ) -> dict[str, Any]:
     """
     Train and evaluate one run (in a worker process, one torch thread) and return its CSV row.
+    A BONN or R-PG run writes a progress line to standard output every ``PROGRESS_EVERY``
+    seconds (:class:`~sb3_bonn.common.callbacks.ProgressLine`: steps, reward, obs and the time
+    left at the run's own rate), which Ray passes on to the sweep's output.
 
     With ``checkpoint``, a BONN or R-PG run saves itself there between two updates every
     ``checkpoint_every`` seconds and once more when its training ends, and, if the file is there
@@ -146,6 +150,7 @@ def execute(
     """
     import torch as th
 
+    from sb3_bonn.common.callbacks import ProgressLine
     from sb3_bonn.common.checkpoint import learn_resumable, save_checkpoint
     from sb3_bonn.common.episodic import EpisodicPolicyGradient
     from sb3_bonn.common.evaluation import evaluate, evaluation_seed
@@ -157,16 +162,18 @@ def execute(
     start = time.perf_counter()
     model, n_timesteps = build(**spec.model_kwargs(), tensorboard_log=tensorboard_log, hyperparams=hyperparams)
     before = 0.0
+    progress = ProgressLine(spec.run_name, every=PROGRESS_EVERY) if isinstance(model, EpisodicPolicyGradient) else None
     if checkpoint is not None and isinstance(model, EpisodicPolicyGradient):
         model, before = learn_resumable(
-            model, n_timesteps, checkpoint, checkpoint_every, tb_log_name=spec.run_name, on_save=on_save
-        )
+            model, n_timesteps, checkpoint, checkpoint_every, tb_log_name=spec.run_name, on_save=on_save,
+            callback=progress,
+        )  # fmt: skip
         # The trained run's state as its last checkpoint: a stop during the evaluation trains nothing again.
         save_checkpoint(model, Path(checkpoint), before + time.perf_counter() - start)
         if on_save is not None:
             on_save(Path(checkpoint))
     else:
-        model.learn(n_timesteps, tb_log_name=spec.run_name)
+        model.learn(n_timesteps, tb_log_name=spec.run_name, callback=progress)
     wall = before + time.perf_counter() - start
     env = make_env_source(spec.env, spec.epsilon)
     seed = evaluation_seed(spec.seed)

@@ -418,35 +418,39 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         copies = pausable(env)
         stepped = n_envs if copies is None else copies.pause(np.flatnonzero(~recording))
         check_finite("observations", obs, self.num_timesteps)
-        while recording.any():
-            actions, log_probs = act(obs)
-            new_obs, rewards, dones, infos = env.step(self.policy.env_actions(actions))
-            self.num_timesteps += stepped
-            check_finite("rewards", rewards, self.num_timesteps)
-            check_finite("observations", new_obs, self.num_timesteps)
-            callback.update_locals(locals())
-            if not callback.on_step():
-                return False
-            if isinstance(env, AcquisitionVecEnv):  # its infos' task rewards as one array
-                task_rewards = env.task_rewards
-            else:
-                task_rewards = np.array([info.get("task_reward", r) for info, r in zip(infos, rewards, strict=True)])
-            rollout_buffer.add(obs, actions, rewards, task_rewards, log_probs)
-            tally.add(slice(None), task_rewards, self.policy.acquisitions(actions))
-            for idx in np.flatnonzero(dones):
-                task_return, acquired, length = tally.close(idx)
-                if recording[idx]:
-                    rollout_buffer.end_episode(idx)
-                    self.ep_info_buffer.extend([{"r": task_return, "l": length}])  # type: ignore[union-attr]
-                    self.ep_acquisition_buffer.append((acquired, length))
-                    self._episode_num += 1
-                    recording[idx] = n_started < n_rollout_steps
-                    n_started += int(recording[idx])
-                    if copies is not None and not recording[idx]:
-                        stepped = copies.pause([idx])
-            if dones.any():
-                act.reset(dones)
-            obs = new_obs
+        try:
+            while recording.any():
+                actions, log_probs = act(obs)
+                new_obs, rewards, dones, infos = env.step(self.policy.env_actions(actions))
+                self.num_timesteps += stepped
+                check_finite("rewards", rewards, self.num_timesteps)
+                check_finite("observations", new_obs, self.num_timesteps)
+                callback.update_locals(locals())
+                if not callback.on_step():
+                    return False
+                if isinstance(env, AcquisitionVecEnv):  # its infos' task rewards as one array
+                    task_rewards = env.task_rewards
+                else:
+                    task_rewards = np.array([info.get("task_reward", r) for info, r in zip(infos, rewards, strict=True)])
+                rollout_buffer.add(obs, actions, rewards, task_rewards, log_probs)
+                tally.add(slice(None), task_rewards, self.policy.acquisitions(actions))
+                for idx in np.flatnonzero(dones):
+                    task_return, acquired, length = tally.close(idx)
+                    if recording[idx]:
+                        rollout_buffer.end_episode(idx)
+                        self.ep_info_buffer.extend([{"r": task_return, "l": length}])  # type: ignore[union-attr]
+                        self.ep_acquisition_buffer.append((acquired, length))
+                        self._episode_num += 1
+                        recording[idx] = n_started < n_rollout_steps
+                        n_started += int(recording[idx])
+                        if copies is not None and not recording[idx]:
+                            stepped = copies.pause([idx])
+                if dones.any():
+                    act.reset(dones)
+                obs = new_obs
+        finally:
+            if copies is not None:  # a checkpoint between two updates sees every copy as it was made
+                copies.resume()
         self._last_obs = obs  # type: ignore[assignment]
         self._last_episode_starts = np.ones(n_envs, dtype=bool)
         callback.update_locals(locals())

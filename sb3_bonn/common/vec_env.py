@@ -346,8 +346,12 @@ class EpisodeVecEnv(DummyVecEnv):
                 self.envs[i] = _Held(self.envs[i], obs[None] if self.keys == [None] else obs)
         return sum(not isinstance(env, _Held) for env in self.envs)
 
-    def reset(self) -> VecEnvObs:
+    def resume(self) -> None:
+        """Step every copy again (a paused copy goes on from the observation it was paused at)."""
         self.envs = [env.env if isinstance(env, _Held) else env for env in self.envs]
+
+    def reset(self) -> VecEnvObs:
+        self.resume()
         return super().reset()
 
 
