@@ -23,6 +23,18 @@ def test_the_pid_lagrangian_by_hand() -> None:
     assert value == 0.0
 
 
+def test_the_equality_multiplier_turns_negative_under_its_target() -> None:
+    pid = PIDLagrangian(0.1, ki=0.5, kp=2.0, equality=True)
+    assert pid.update(0.3) == pytest.approx(2.0 * 0.2 + 0.5 * 0.2)
+    # Under the target the price falls through 0: acquiring pays until the rate is back at 0.1.
+    assert pid.update(0.0) == pytest.approx(2.0 * -0.1 + (0.1 - 0.05))
+    assert pid.integral == pytest.approx(0.05)
+    assert pid.update(0.0) == pytest.approx(2.0 * -0.1 + 0.0)
+    assert pid.update(0.0) == pytest.approx(2.0 * -0.1 - 0.05)
+    with pytest.raises(TypeError, match="equality must be True or False"):
+        PIDLagrangian(0.1, equality="yes")  # type: ignore[arg-type]
+
+
 def test_bonn_raises_lambda_while_it_acquires_over_its_target() -> None:
     model = BONN("BonnPolicy", "CartPole-v1", n_episodes=8, n_envs=8, seed=0, target_obs_rate=0.05,
                  lagrangian_kwargs={"ki": 0.5, "kp": 0.0, "initial": 0.0})  # fmt: skip

@@ -64,8 +64,9 @@ class BONN(EpisodicPolicyGradient):
         fewer acquisitions than the target, the multiplier falls to 0 and the rate stays under it.
         Not in the paper, whose lambda is fixed. It takes ``cost_delay`` (lambda 0 and the
         multiplier idle for that fraction) but no ``cost_warmup``, which would fight the controller.
-    :param lagrangian_kwargs: the multiplier's gains (``ki``, ``kp``, ``kd``) and its ``initial``
-        value (default: ``acquisition_cost``).
+    :param lagrangian_kwargs: the multiplier's gains (``ki``, ``kp``, ``kd``), its ``initial``
+        value (default: ``acquisition_cost``), and ``equality=True`` to hold the rate at the
+        target rather than under it (the price may then turn negative).
     :param max_acquisitions: a hard budget of acquisitions per episode, given to the acquisition
         step that BONN puts around an environment (see :class:`~sb3_bonn.AcquisitionWrapper`);
         an environment already wrapped keeps its own. Not in the paper.
@@ -90,7 +91,7 @@ class BONN(EpisodicPolicyGradient):
         cost_delay: float = 0.0,
         gate_ent_coef: float = 0.0,
         target_obs_rate: float | None = None,
-        lagrangian_kwargs: dict[str, float] | None = None,
+        lagrangian_kwargs: dict[str, float | bool] | None = None,
         max_acquisitions: int | None = None,
         **kwargs: Any,
     ) -> None:

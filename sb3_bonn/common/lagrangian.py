@@ -20,20 +20,31 @@ class PIDLagrangian:
     the task was lost, and one that started at 0 taught the actor to rely on ``y`` at every step
     (benchmarks/TUNING.md).
 
+    With ``equality=True`` the constraint is ``J_c = d``, a set point: neither the integral nor
+    ``lambda`` is held at 0, so that where the task needs fewer acquisitions than ``d`` the price
+    turns negative (each acquisition pays) until the rate rises to ``d``. The multiplier of an
+    equality constraint is free in sign; the inequality's is not.
+
     :param target: ``d``, the rate allowed, in (0, 1].
     :param ki: the integral gain (the dual ascent's step size).
     :param kp: the proportional gain.
     :param kd: the derivative gain (on rises of ``J_c`` only).
     :param initial: the multiplier's starting value (its integral's).
+    :param equality: keep the rate at ``d`` rather than under it.
     """
 
-    def __init__(self, target: float, ki: float = 0.005, kp: float = 0.0, kd: float = 0.0, initial: float = 0.0) -> None:
+    def __init__(
+        self, target: float, ki: float = 0.005, kp: float = 0.0, kd: float = 0.0, initial: float = 0.0, equality: bool = False
+    ) -> None:
         if not (isinstance(target, (int, float)) and 0.0 < target <= 1.0):
             raise ValueError(f"target_obs_rate is a fraction of the steps, in (0, 1]; got {target!r}")
         for name, gain in (("ki", ki), ("kp", kp), ("kd", kd), ("initial", initial)):
             if not (math.isfinite(gain) and gain >= 0):
                 raise ValueError(f"the multiplier's {name} must be a finite number >= 0, got {gain}")
+        if not isinstance(equality, bool):
+            raise TypeError(f"the multiplier's equality must be True or False, got {equality!r}")
         self.target, self.ki, self.kp, self.kd = float(target), float(ki), float(kp), float(kd)
+        self.floor = -math.inf if equality else 0.0
         self.integral = float(initial)
         self.previous: float | None = None
         self.value = float(initial)
@@ -45,8 +56,8 @@ class PIDLagrangian:
         :param rate: ``J_c``, the batch's acquisitions / steps.
         """
         delta = rate - self.target
-        self.integral = max(0.0, self.integral + self.ki * delta)
+        self.integral = max(self.floor, self.integral + self.ki * delta)
         rise = 0.0 if self.previous is None else max(0.0, rate - self.previous)
         self.previous = rate
-        self.value = max(0.0, self.kp * delta + self.integral + self.kd * rise)
+        self.value = max(self.floor, self.kp * delta + self.integral + self.kd * rise)
         return self.value
