@@ -22,7 +22,7 @@ from sb3_bonn.benchmarks.table1 import PAPER_TABLE1, TABLE1_ALGOS
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.callbacks import ProgressLine
 from sb3_bonn.common.evaluation import evaluate, evaluation_seed
-from sb3_bonn.zoo import ALGOS, build, load_model, make_env_source, parse_policy_kwargs
+from sb3_bonn.zoo import ALGOS, build, load_model, make_env_source, parse_policy_kwargs, target_overrides
 from sb3_bonn.zoo.command import SCRIPTS as ZOO_SCRIPTS
 
 
@@ -322,19 +322,6 @@ def _benchmark(args: argparse.Namespace) -> None:
         make_env_source(args.env, args.epsilon)  # a bad id or epsilon fails here, before any run
         run_pareto(env=args.env, epsilon=args.epsilon, lambdas=args.lambdas, seeds=args.seeds,
                    low_level=args.low_level, **common)  # fmt: skip
-
-
-def target_overrides(target_obs_rate: float | None, overrides: dict[str, Any]) -> dict[str, Any]:
-    """
-    ``--set``'s keywords with ``--target-obs-rate``: the multiplier replaces the file's warm-up of
-    lambda, which it would otherwise fight (a delay at lambda 0 stays).
-
-    :param target_obs_rate: the rate, or ``None``.
-    :param overrides: the ``--set`` keywords.
-    """
-    if target_obs_rate is None:
-        return overrides
-    return {"cost_warmup": 0.0, **overrides, "target_obs_rate": target_obs_rate}
 
 
 def main(argv: Sequence[str] | None = None) -> None:

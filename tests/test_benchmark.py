@@ -9,6 +9,7 @@ import pytest
 
 from sb3_bonn.benchmarks.pareto import pareto_front, pareto_report, run_pareto, undominated
 from sb3_bonn.benchmarks.runs import (
+    EARLIER_FIELDS,
     FIELDS,
     RunSpec,
     append_row,
@@ -356,3 +357,43 @@ def test_pareto_means_each_point_over_seeds_and_marks_each_front(tmp_path: Path,
                      ("x=position", "0.5", 0.2, -15.0, "True"), ("x=position", "1.0", 0.1, -26.0, "True"),
                      ("rpg", "", 1.0, -11.0, ""),
                      ("current-room limit", "", 1.0, pytest.approx(4.1754, abs=1e-4), "")]  # fmt: skip
+
+
+def test_a_spec_without_a_target_keeps_its_key_and_a_target_enters_it() -> None:
+    spec = RunSpec("Rooms2x2-v0", "bonn", 0, 2.0, 0.25, ("position",), settings="ddaf6e577d24")
+    # The key of this run as benchmarks/results/pareto_Rooms2x2-v0_eps0.25_runs.csv holds it.
+    assert spec.key == (
+        '{"acquisition_cost":2.0,"algo":"bonn","env":"Rooms2x2-v0","epsilon":0.25,"gate":"learned",'
+        '"gate_rate":null,"low_level":["position"],"seed":0,"settings":"ddaf6e577d24","timesteps":null}'
+    )
+    assert spec.model_kwargs()["overrides"] == {}
+    target = RunSpec("CartPole-v0", "bonn", 1, epsilon=0.0, low_level=(0, 2), timesteps=2000, target_obs_rate=0.05)
+    assert '"target_obs_rate":0.05' in target.key
+    assert RunSpec.from_key(target.key) == target
+    assert RunSpec.from_key(spec.key) == spec
+    assert target.run_name == "CartPole-v0_eps0_bonn_target0.05_x=0-2_steps2000_seed1"
+    # The multiplier replaces the file's warm-up of lambda (as `sb3-bonn train --target-obs-rate`).
+    assert target.model_kwargs()["overrides"] == {"cost_warmup": 0.0, "target_obs_rate": 0.05}
+    coin = dataclasses.replace(target, gate="coin", gate_rate=0.1)
+    assert coin.model_kwargs()["overrides"] == {
+        "cost_warmup": 0.0, "target_obs_rate": 0.05, "policy_kwargs": {"gate": "coin", "gate_rate": 0.1}
+    }  # fmt: skip
+    assert run_kind(target.key) != run_kind(dataclasses.replace(target, target_obs_rate=0.1).key)
+
+
+def test_a_results_file_without_the_target_columns_reads_and_takes_them_on_append(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    old = finished_row(RunSpec("CartPole-v1", "rpg", 0), 1.0, "cpu A")
+    with path.open("w", newline="") as f:  # a file written before target rates
+        writer = csv.DictWriter(f, fieldnames=EARLIER_FIELDS, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerow(old)
+    (before,) = read_results(path)
+    assert before["key"] == old["key"]
+    assert before["target_obs_rate"] == before["final_lambda"] == ""
+    target = RunSpec("CartPole-v1", "bonn", 0, target_obs_rate=0.1)
+    append_row(path, {**finished_row(target, 2.0, "cpu A"), "target_obs_rate": 0.1, "final_lambda": 0.75})
+    assert path.read_text().splitlines()[0].split(",") == FIELDS  # the file takes the new columns
+    first, second = read_results(path)
+    assert first == before
+    assert (second["key"], second["target_obs_rate"], second["final_lambda"]) == (target.key, "0.1", "0.75")

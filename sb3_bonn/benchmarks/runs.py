@@ -6,6 +6,7 @@ import csv
 import dataclasses
 import hashlib
 import heapq
+import io
 import json
 import os
 import platform
@@ -16,12 +17,18 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from sb3_bonn.zoo import build, load_hyperparams, make_env_source
+from sb3_bonn.common.output import write_text
+from sb3_bonn.zoo import build, load_hyperparams, make_env_source, target_overrides
 
 FIELDS = [
     "key", "env", "epsilon", "algo", "lambda", "low_level", "seed", "reward_mean", "reward_std", "obs_fraction",
-    "det_reward_mean", "det_obs_fraction", "timesteps", "wall_s", "machine",
+    "det_reward_mean", "det_obs_fraction", "timesteps", "wall_s", "machine", "target_obs_rate", "final_lambda",
 ]  # fmt: skip
+# The columns of the files written before target rates: they read with those two columns empty.
+EARLIER_FIELDS = FIELDS[: FIELDS.index("target_obs_rate")]
+# Fields of a run that came after results files were written: left out of the key at their default,
+# so that the runs of those files keep their keys.
+LATER_SPEC_FIELDS = ("target_obs_rate",)
 EVAL_EPISODES = 100  # the authors' protocol
 RESULTS_DIR = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
 CHECKPOINT_EVERY = 600.0  # seconds between two checkpoints of a run (:func:`execute`)
@@ -44,6 +51,9 @@ class RunSpec:
     :param gate_rate: the acquisition rate of a control gate.
     :param settings: a fingerprint of the hyperparameters the run trains with (:func:`with_settings`;
         a sweep fills it in), so that a changed hyperparameter file does not match older runs.
+    :param target_obs_rate: BONN's target acquisition rate (lambda then the Lagrange multiplier,
+        starting at ``acquisition_cost`` or the file's, the file's warm-up of lambda dropped:
+        :func:`~sb3_bonn.zoo.target_overrides`; ``None``: lambda fixed).
     """
 
     env: str
@@ -56,18 +66,22 @@ class RunSpec:
     gate: str = "learned"
     gate_rate: float | None = None
     settings: str | None = None
+    target_obs_rate: float | None = None
 
     @property
     def key(self) -> str:
         """A stable name of the run: what a restarted sweep matches finished lines by."""
-        return json.dumps(asdict(self), sort_keys=True, separators=(",", ":"))
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        fields = {k: v for k, v in asdict(self).items() if k not in LATER_SPEC_FIELDS or v != defaults[k]}
+        return json.dumps(fields, sort_keys=True, separators=(",", ":"))
 
     def model_kwargs(self) -> dict[str, Any]:
         """The keywords of :func:`sb3_bonn.zoo.build` and :func:`~sb3_bonn.zoo.train` for this run."""
         gate = {"policy_kwargs": {"gate": self.gate, "gate_rate": self.gate_rate}} if self.gate != "learned" else None
         return {
             "algo": self.algo, "env_id": self.env, "timesteps": self.timesteps, "seed": self.seed,
-            "acquisition_cost": self.acquisition_cost, "epsilon": self.epsilon, "overrides": gate,
+            "acquisition_cost": self.acquisition_cost, "epsilon": self.epsilon,
+            "overrides": target_overrides(self.target_obs_rate, gate),
             "low_level": list(self.low_level) if self.low_level is not None else None,
         }  # fmt: skip
 
@@ -98,6 +112,8 @@ class RunSpec:
         parts = [self.env, f"eps{self.epsilon:g}", self.label]
         if self.acquisition_cost is not None:
             parts.append(f"lambda{self.acquisition_cost:g}")
+        if self.target_obs_rate is not None:
+            parts.append(f"target{self.target_obs_rate:g}")
         if self.low_level:
             parts.append("x=" + "-".join(map(str, self.low_level)))
         if self.gate_rate is not None:
@@ -195,6 +211,9 @@ def execute(
         "timesteps": model.num_timesteps,
         "wall_s": round(wall, 1),
         "machine": machine_description(),  # wall times compare only on one machine
+        "target_obs_rate": spec.target_obs_rate if spec.target_obs_rate is not None else "",
+        # Where the multiplier of a target rate ended (BONN.lagrangian): the price the rate costs.
+        "final_lambda": lagrangian.value if (lagrangian := getattr(model, "lagrangian", None)) is not None else "",
     }
 
 
@@ -202,6 +221,7 @@ def read_results(path: str | Path) -> list[dict[str, str]]:
     """
     The finished runs of a results file. Each run is one line (no field holds a newline), read
     on its own, so that a line cut short by a stopped sweep is dropped without touching the next.
+    A file written before target rates (:data:`EARLIER_FIELDS`) reads with the later columns empty.
 
     :param path: the results CSV (no file: no runs).
     """
@@ -212,7 +232,7 @@ def read_results(path: str | Path) -> list[dict[str, str]]:
     if not lines:
         return []
     header = next(csv.reader(lines[:1]))
-    if header != FIELDS:
+    if header not in (FIELDS, EARLIER_FIELDS):
         raise ValueError(f"{path} is not a results file of this version (columns {header}): move it away")
     rows = []
     for line in lines[1:]:
@@ -220,8 +240,8 @@ def read_results(path: str | Path) -> list[dict[str, str]]:
             values = next(csv.reader([line]), [])
         except csv.Error:
             continue
-        row = dict(zip(FIELDS, values, strict=False))
-        if len(values) == len(FIELDS) and row["key"].startswith("{") and row["key"].endswith("}") and row["wall_s"]:
+        row = dict.fromkeys(FIELDS, "") | dict(zip(header, values, strict=False))
+        if len(values) == len(header) and row["key"].startswith("{") and row["key"].endswith("}") and row["wall_s"]:
             rows.append(row)
     return rows
 
@@ -234,6 +254,8 @@ def append_row(path: Path, row: dict[str, Any]) -> None:
     :param row: the run's values of :data:`FIELDS`.
     """
     new = not path.exists() or path.stat().st_size == 0
+    if not new and next(csv.reader([_first_line(path)]), []) == EARLIER_FIELDS:
+        _upgrade(path)
     with path.open("a", newline="") as f:
         if not new and not _ends_with_newline(path):
             f.write("\n")  # a line cut short by a stop is closed off, so the next one stays whole
@@ -243,6 +265,20 @@ def append_row(path: Path, row: dict[str, Any]) -> None:
         writer.writerow(row)
         f.flush()
         os.fsync(f.fileno())
+
+
+def _first_line(path: Path) -> str:
+    with path.open(newline="") as f:
+        return f.readline().rstrip("\r\n")
+
+
+def _upgrade(path: Path) -> None:
+    """A file of :data:`EARLIER_FIELDS` rewritten whole with :data:`FIELDS`, its runs' later columns empty."""
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=FIELDS)
+    writer.writeheader()
+    writer.writerows(read_results(path))
+    write_text(path, text.getvalue())
 
 
 def _ends_with_newline(path: Path) -> bool:

@@ -96,7 +96,8 @@ def _trial_dirname(trial: Trial) -> str:
 
 
 def _describe(spec: RunSpec) -> str:
-    return f"{spec.env} eps={spec.epsilon} {spec.label} lambda={spec.acquisition_cost} seed={spec.seed}"
+    target = f" target={spec.target_obs_rate}" if spec.target_obs_rate is not None else ""
+    return f"{spec.env} eps={spec.epsilon} {spec.label} lambda={spec.acquisition_cost}{target} seed={spec.seed}"
 
 
 # Ray pickles a sweep's callbacks with its experiment; a restored sweep must report through its

@@ -3,6 +3,19 @@
 from __future__ import annotations
 
 import math
+from typing import Any
+
+
+def check_rate(target: Any) -> float:
+    """
+    ``target`` as a float, or a ``ValueError`` that says what is wrong with it.
+
+    :param target: a target acquisition rate: a fraction of the steps, in (0, 1].
+    :return: it as a float.
+    """
+    if isinstance(target, bool) or not (isinstance(target, (int, float)) and 0.0 < target <= 1.0):
+        raise ValueError(f"target_obs_rate is a fraction of the steps, in (0, 1]; got {target!r}")
+    return float(target)
 
 
 class PIDLagrangian:
@@ -36,14 +49,13 @@ class PIDLagrangian:
     def __init__(
         self, target: float, ki: float = 0.005, kp: float = 0.0, kd: float = 0.0, initial: float = 0.0, equality: bool = False
     ) -> None:
-        if not (isinstance(target, (int, float)) and 0.0 < target <= 1.0):
-            raise ValueError(f"target_obs_rate is a fraction of the steps, in (0, 1]; got {target!r}")
+        target = check_rate(target)
         for name, gain in (("ki", ki), ("kp", kp), ("kd", kd), ("initial", initial)):
             if not (math.isfinite(gain) and gain >= 0):
                 raise ValueError(f"the multiplier's {name} must be a finite number >= 0, got {gain}")
         if not isinstance(equality, bool):
             raise TypeError(f"the multiplier's equality must be True or False, got {equality!r}")
-        self.target, self.ki, self.kp, self.kd = float(target), float(ki), float(kp), float(kd)
+        self.target, self.ki, self.kp, self.kd = target, float(ki), float(kp), float(kd)
         self.floor = -math.inf if equality else 0.0
         self.integral = float(initial)
         self.previous: float | None = None

@@ -256,6 +256,22 @@ def _check_keywords(cls: type[BaseAlgorithm], policy: str | type, params: dict[s
     raise ValueError(f"{cls.__name__} takes no keyword {name!r}{hint}")
 
 
+def target_overrides(target_obs_rate: float | None, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """
+    The constructor keywords ``overrides`` with a target acquisition rate (BONN's
+    ``target_obs_rate``; ``sb3-bonn train --target-obs-rate``, a sweep's
+    :attr:`~sb3_bonn.benchmarks.runs.RunSpec.target_obs_rate`): the multiplier replaces the file's
+    warm-up of lambda, which it would otherwise fight (a delay at lambda 0 stays).
+
+    :param target_obs_rate: the rate, or ``None``.
+    :param overrides: further keywords (``--set``'s).
+    """
+    overrides = dict(overrides or {})
+    if target_obs_rate is None:
+        return overrides
+    return {"cost_warmup": 0.0, **overrides, "target_obs_rate": target_obs_rate}
+
+
 def build(
     algo: str,
     env_id: str,
