@@ -17,11 +17,13 @@ import gymnasium as gym
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from sb3_bonn.benchmarks.pareto import DEFAULT_LAMBDAS
 from sb3_bonn.benchmarks.runs import RESULTS_DIR, group, read_results
 from sb3_bonn.benchmarks.table1 import PAPER_TABLE1, TABLE1_ALGOS
 from sb3_bonn.bonn import BONN
 from sb3_bonn.common.callbacks import ProgressLine
 from sb3_bonn.common.evaluation import evaluate, evaluation_seed
+from sb3_bonn.common.lagrangian import check_rate
 from sb3_bonn.zoo import ALGOS, build, load_model, make_env_source, parse_policy_kwargs, target_overrides
 from sb3_bonn.zoo.command import SCRIPTS as ZOO_SCRIPTS
 
@@ -72,6 +74,18 @@ def count(minimum: int) -> Callable[[str], int]:
         return value
 
     return parse
+
+
+def rate(text: str) -> float:
+    """
+    An argparse type: a target acquisition rate, a fraction of the steps in (0, 1].
+
+    :param text: the flag's text.
+    """
+    try:
+        return check_rate(float(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a target rate is a fraction of the steps, in (0, 1]; got {text!r}") from None
 
 
 # Keywords with a flag of their own: they choose the file's variant and the evaluation, so a
@@ -150,6 +164,7 @@ EVAL_EXAMPLES = """examples:
 PARETO_EXAMPLES = """examples:
 
   sb3-bonn benchmark pareto --env Rooms2x2-v0 --epsilon 0.25 --lambdas 0.5 1 2 --seeds 5 --workers 2
+  sb3-bonn benchmark pareto --env CartPole-v0 --epsilon 0 --low-level 0 2 --targets 0.03 0.05 0.1   # over rates
   sb3-bonn benchmark pareto --timesteps 20000 --seeds 1 --out /tmp/pareto   # checks the machinery"""
 ANALYZE_EXAMPLES = """examples:
 
@@ -267,11 +282,17 @@ def build_parser() -> argparse.ArgumentParser:
     pa = which.choices["pareto"]
     pa.add_argument("--env", default="Rooms2x2-v0", help="environment id (default: Rooms2x2-v0)")
     pa.add_argument("--epsilon", type=float, default=0.25, help="action noise (default: 0.25, the paper's Section 5.3)")
-    pa.add_argument("--lambdas", type=float, nargs="+", default=[0.1, 0.3, 0.5, 1.0, 2.0, 4.0], metavar="LAMBDA",
-                    help="acquisition costs, one point of each front a lambda (default: 0.1 0.3 0.5 1 2 4)")  # fmt: skip
+    swept = pa.add_mutually_exclusive_group()
+    swept.add_argument("--lambdas", type=float, nargs="+", metavar="LAMBDA",
+                       help="acquisition costs, one point of each front a lambda (default: "
+                            f"{' '.join(f'{c:g}' for c in DEFAULT_LAMBDAS)})")  # fmt: skip
+    swept.add_argument("--targets", type=rate, nargs="+", metavar="RATE",
+                       help="target acquisition rates in (0, 1] instead of lambdas, one point a rate: BONN's "
+                            "--target-obs-rate, lambda moved from the file's; the report says whether each point's obs "
+                            "is within 0.01 of its rate (not in the paper; default: none)")  # fmt: skip
     pa.add_argument("--seeds", type=count(1), default=3, help="seeds 0 .. N-1 of every point (default: 3)")
     pa.add_argument("--low-level", nargs="+", default=["position"], metavar="KEY_OR_INDEX",
-                    help="the x of the setting set against blind (default: position)")  # fmt: skip
+                    help="the x of the setting set against blind, keys or indices (default: position)")  # fmt: skip
 
     zo = sub.add_parser("zoo", add_help=False, help="rl-zoo3's scripts (train, enjoy, record_video, plots) with BONN and R-PG",
                         description="rl-zoo3's scripts, bonn and rpg registered; the flags after the script are the zoo's.",
@@ -320,8 +341,8 @@ def _benchmark(args: argparse.Namespace) -> None:
         print(report.read_text())
     else:
         make_env_source(args.env, args.epsilon)  # a bad id or epsilon fails here, before any run
-        run_pareto(env=args.env, epsilon=args.epsilon, lambdas=args.lambdas, seeds=args.seeds,
-                   low_level=args.low_level, **common)  # fmt: skip
+        run_pareto(env=args.env, epsilon=args.epsilon, lambdas=args.lambdas, targets=args.targets, seeds=args.seeds,
+                   low_level=parse_low_level(args.low_level), **common)  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -397,3 +397,63 @@ def test_a_results_file_without_the_target_columns_reads_and_takes_them_on_appen
     first, second = read_results(path)
     assert first == before
     assert (second["key"], second["target_obs_rate"], second["final_lambda"]) == (target.key, "0.1", "0.75")
+
+
+def target_rows(runs: list[tuple]) -> list[dict]:
+    """Result rows of (algo, low_level, target, seed, reward, obs, final lambda), the rest made up."""
+    return [dict(dict.fromkeys(FIELDS, "0"), algo=a, low_level=split, target_obs_rate=t, seed=str(s), reward_mean=str(r),
+                 obs_fraction=str(o), final_lambda=lam, **{"lambda": ""}) for a, split, t, s, r, o, lam in runs]  # fmt: skip
+
+
+def test_pareto_report_over_targets_says_which_points_hold_their_target() -> None:
+    rows = target_rows([
+        ("rpg", "", "", 0, 200.0, 1.0, ""),
+        ("bonn", "", "0.05", 0, 190.0, 0.05, "1.0"), ("bonn", "", "0.05", 1, 170.0, 0.068, "0.5"),
+        ("bonn", "", "0.1", 0, 200.0, 0.04, "0.0"), ("bonn", "", "0.1", 1, 200.0, 0.05, "0.0"),
+        ("bonn", "0 2", "0.05", 0, 195.0, 0.052, "0.25"), ("bonn", "0 2", "0.05", 1, 199.0, 0.058, "0.75"),
+        ("bonn", "0 2", "0.1", 0, 200.0, 0.092, "0.0"), ("bonn", "0 2", "0.1", 1, 200.0, 0.1, "0.2"),
+    ])  # fmt: skip
+    lines = pareto_report(rows, "CartPole-v0", 0.0, by="target_obs_rate").splitlines()
+    assert "| target | blind | x=0+2 |" in lines
+    assert "| 0.05 | 180 ± 10 at 0.059 ± 0.009 (2 seeds) | 197 ± 2 at 0.055 ± 0.003 (2 seeds) |" in lines
+    assert "| 0.1 | 200 ± 0 at 0.045 ± 0.005 (2 seeds) | 200 ± 0 at 0.096 ± 0.004 (2 seeds) |" in lines
+    # blind at 0.05: mean 0.059, within 0.01; at 0.1: mean 0.045, 0.055 under (a constraint the task does not bind).
+    assert ("| 0.05 | obs 0.059, within (1 of 2 seeds within); λ at the end 0.75 ± 0.25 | "
+            "obs 0.055, within (2 of 2 seeds within); λ at the end 0.5 ± 0.25 |") in lines  # fmt: skip
+    assert ("| 0.1 | obs 0.045, off by -0.055 (0 of 2 seeds within); λ at the end 0 ± 0 | "
+            "obs 0.096, within (2 of 2 seeds within); λ at the end 0.1 ± 0.1 |") in lines  # fmt: skip
+    # The means (0.059, 180) and (0.045, 200) blind against x=0+2's (0.055, 197) and (0.096, 200).
+    assert lines[-2:] == [
+        "- x=0+2 against blind, on the means: blind points no x=0+2 point dominates: target 0.1: 200.00 at 0.045.",
+        "- The same seed by seed (each seed's blind runs against its x=0+2 runs): seed 0: target 0.05: 190.00 at 0.050, "
+        "target 0.1: 200.00 at 0.040; seed 1: target 0.1: 200.00 at 0.050.",
+    ]
+    with pytest.raises(ValueError, match="swept over one of"):
+        pareto_report(rows, "CartPole-v0", 0.0, by="seed")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--lambdas", "0.5", "--targets", "0.05"], "argument --targets: not allowed with argument --lambdas"),
+        (["--targets", "0"], "argument --targets: a target rate is a fraction of the steps, in (0, 1]; got '0'"),
+        (["--targets", "0.05", "1.5"], "in (0, 1]; got '1.5'"),
+        (["--targets", "five"], "in (0, 1]; got 'five'"),
+    ],
+)
+def test_bad_targets_are_refused_before_any_run(
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sb3_bonn.benchmarks.sweep as sweep
+
+    monkeypatch.setattr(sweep, "run_sweep", lambda *a, **k: pytest.fail("a run started"))
+    with pytest.raises(SystemExit) as exit_info:
+        main(["benchmark", "pareto", "--env", "CartPole-v0", "--low-level", "0", "--out", str(tmp_path), *argv])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    bad = [(dict(lambdas=[0.5], targets=[0.05]), "lambdas or targets, not both"),
+           (dict(targets=[]), "non-empty list of rates"), (dict(targets=[0.05, -0.1]), r"in \(0, 1\]")]  # fmt: skip
+    for kwargs, match in bad:
+        with pytest.raises(ValueError, match=match):
+            run_pareto("CartPole-v0", 0.0, low_level=(0,), out=tmp_path, **kwargs)
+    assert not list(tmp_path.iterdir())

@@ -234,3 +234,29 @@ def test_a_sweep_of_runs_under_other_settings_trains_them_again(tmp_path: Path) 
     keys = [r["key"] for r in read_results(tmp_path / "runs.csv")]
     assert len(keys) == 2
     assert keys[1] == with_settings(spec, str(hyperparams)).key != keys[0]
+
+
+def test_a_pareto_sweep_over_targets_writes_rows_with_the_target_and_reports_by_target(tmp_path: Path) -> None:
+    main(["benchmark", "pareto", "--env", "CartPole-v0", "--epsilon", "0", "--low-level", "0", "2", "--targets", "0.05", "1",
+          "--timesteps", "2000", "--seeds", "1", "--out", str(tmp_path)])  # fmt: skip
+    stem = tmp_path / "pareto_CartPole-v0_eps0.0_targets"
+    rows = read_results(f"{stem}_runs.csv")
+    assert sorted((r["algo"], r["low_level"], r["target_obs_rate"]) for r in rows) == [
+        ("bonn", "", "0.05"), ("bonn", "", "1.0"), ("bonn", "0 2", "0.05"), ("bonn", "0 2", "1.0"), ("rpg", "", "")
+    ]  # fmt: skip
+    for r in rows:
+        target = float(r["target_obs_rate"]) if r["target_obs_rate"] else None
+        assert (json.loads(r["key"]).get("target_obs_rate"), r["lambda"]) == (target, "")
+        if r["algo"] == "bonn":
+            # The multiplier starts at the file's lambda 0.5 and moves by ki (0.005) x (rate - target) a batch: up
+            # while an untrained gate acquires more than 5% of the steps, down while it acquires less than all.
+            assert (float(r["final_lambda"]) > 0.5) == (r["target_obs_rate"] == "0.05")
+        else:
+            assert r["final_lambda"] == ""
+    report = Path(f"{stem}.md").read_text().splitlines()
+    assert report.count("| target | blind | x=0+2 |") == 2  # the points, then whether each held its target
+    assert [line.split(" | ")[0] for line in report if line.startswith(("| 0.05 ", "| 1 "))] == ["| 0.05", "| 1"] * 2
+    assert sum(("within" in line or "off by" in line) and "λ at the end" in line for line in report) == 2
+    with Path(f"{stem}_front.csv").open() as f:
+        assert next(f).strip() == "setting,target_obs_rate,obs_fraction,reward_mean,on_front"
+    assert Path(f"{stem}.png").stat().st_size > 0
