@@ -36,7 +36,7 @@ report: install
 	$(PY) benchmarks/report.py
 
 demo: install
-	$(PY) benchmarks/cartpole.py --seeds 1 --workers 2 --out benchmarks/results/demo
+	$(PY) benchmarks/cartpole.py --seeds 1 --workers 2 --bonn-timesteps 6000000 --out benchmarks/results/demo
 
 bench-speed: install
 	$(PY) benchmarks/speed.py --envs CartPole-v0 Rooms3x3-v0 LunarLander-v3 --timesteps 100000 --rounds 3

@@ -7,6 +7,7 @@ beside them. Each run is a Ray Tune trial of one CPU and one torch thread, on a 
 from Ray's state, training only the runs not finished.
 
     python benchmarks/cartpole.py --seeds 5 --workers 2
+    python benchmarks/cartpole.py --seeds 1 --bonn-timesteps 6000000   # make demo
 """
 
 from __future__ import annotations
@@ -33,11 +34,18 @@ def main() -> None:
     parser.add_argument("--workers", type=count(1), default=2, help="CPUs of the local Ray")
     parser.add_argument("--address", help="a running Ray cluster's HOST:PORT (default: RAY_ADDRESS, else a local Ray)")
     parser.add_argument("--timesteps", type=step_count, help="override the hyperparameter files' n_timesteps")
+    parser.add_argument("--bonn-timesteps", type=step_count, help="override BONN's n_timesteps only (make demo's shorter run)")
     parser.add_argument("--out", default=str(RESULTS / "cartpole"), help="prefix of the .csv and .md written")
     args = parser.parse_args()
 
     specs = [
-        RunSpec(ENV_ID, algo, seed, acquisition_cost=float(cost) if cost else None, timesteps=args.timesteps)
+        RunSpec(
+            ENV_ID,
+            algo,
+            seed,
+            acquisition_cost=float(cost) if cost else None,
+            timesteps=args.bonn_timesteps if algo == "bonn" and args.bonn_timesteps else args.timesteps,
+        )
         for seed in range(args.seeds)
         for algo, cost in TARGETS
     ]
