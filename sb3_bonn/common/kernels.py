@@ -94,7 +94,7 @@ def sample_categorical(logits: np.ndarray, uniform: np.ndarray, deterministic: b
         cumulative = np.exp(log_p).cumsum(axis=-1)
         # The last bin takes what rounding leaves of the total below 1.
         choice = np.minimum((cumulative < uniform[:, None]).sum(axis=-1), logits.shape[-1] - 1)
-    return choice, np.take_along_axis(log_p, choice[:, None], axis=-1)[:, 0]
+    return choice, log_p[np.arange(len(choice)), choice]
 
 
 class GruCell:
