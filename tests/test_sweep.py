@@ -256,7 +256,7 @@ def test_a_pareto_sweep_over_targets_writes_rows_with_the_target_and_reports_by_
     report = Path(f"{stem}.md").read_text().splitlines()
     assert report.count("| target | blind | x=0+2 |") == 2  # the points, then whether each held its target
     assert [line.split(" | ")[0] for line in report if line.startswith(("| 0.05 ", "| 1 "))] == ["| 0.05", "| 1"] * 2
-    assert sum(("within" in line or "off by" in line) and "λ at the end" in line for line in report) == 2
+    assert sum(line.startswith(("| 0.05 | obs ", "| 1 | obs ")) and "λ at the end" in line for line in report) == 2
     with Path(f"{stem}_front.csv").open() as f:
         assert next(f).strip() == "setting,target_obs_rate,obs_fraction,reward_mean,on_front"
     assert Path(f"{stem}.png").stat().st_size > 0
