@@ -94,4 +94,6 @@ def test_a_sweeps_run_writes_its_progress_line(tmp_path: Path, capsys: pytest.Ca
     row = execute(spec, None, None, tmp_path / "bonn.pkl")
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith(spec.run_name)]
     assert lines, "no progress line"
-    assert f"{row['timesteps']:,}/" in lines[-1] and " obs " in lines[-1] and "so far" in lines[-1]
+    assert f"{row['timesteps']:,}/" in lines[-1]
+    assert " obs " in lines[-1]
+    assert "so far" in lines[-1]
