@@ -3,10 +3,24 @@ from typing import Any
 
 import pytest
 import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 # The networks are tiny: one thread is faster and keeps runs reproducible.
 th.set_num_threads(1)
 warnings.filterwarnings("ignore", message=".*is out of date.*")
+
+
+class TanhExtractor(BaseFeaturesExtractor):
+    """A features extractor of a vector, ``tanh(W v + b)`` of 3 features: the extractors' path on CartPole."""
+
+    def __init__(self, observation_space: spaces.Box) -> None:
+        super().__init__(observation_space, features_dim=3)
+        self.net = th.nn.Sequential(th.nn.Linear(observation_space.shape[0], 3), th.nn.Tanh())
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        return self.net(observations)
+
 
 # The policy configurations that the invariant and update tests run over, as (policy alias,
 # policy_kwargs), each on every implementation of the rollout step and the update in IMPLEMENTATIONS:
@@ -23,6 +37,7 @@ _BONN: dict[str, tuple[str, dict[str, Any]]] = {
     "dbonn": ("DiscreteBonnPolicy", {"n_options": 4}),
     "coin": ("BonnPolicy", {"gate": "coin", "gate_rate": 0.3}),
     "periodic": ("BonnPolicy", {"gate": "periodic", "gate_rate": 0.3}),
+    "extractors": ("BonnPolicy", {"x_extractor_class": TanhExtractor, "y_extractor_class": TanhExtractor}),
 }
 _RPG: dict[str, tuple[str, dict[str, Any]]] = {
     "gru": ("GruPolicy", {}),

@@ -69,6 +69,9 @@ class BONN(EpisodicPolicyGradient):
     :param max_acquisitions: a hard budget of acquisitions per episode, given to the acquisition
         step that BONN puts around an environment (see :class:`~sb3_bonn.AcquisitionWrapper`);
         an environment already wrapped keeps its own. Not in the paper.
+    :param exclude: keys of a ``Dict`` observation that neither ``x`` nor ``y`` takes, given to the
+        acquisition step as ``max_acquisitions`` is (see :class:`~sb3_bonn.AcquisitionWrapper`). Not
+        in the paper.
     :param kwargs: the keywords of
         :class:`~sb3_bonn.common.episodic.EpisodicPolicyGradient` (``learning_rate``,
         ``n_episodes``, ``baseline``, ``n_envs``, ``seed``, ``policy_kwargs``, ...).
@@ -92,6 +95,7 @@ class BONN(EpisodicPolicyGradient):
         target_obs_rate: float | None = None,
         lagrangian_kwargs: dict[str, float] | None = None,
         max_acquisitions: int | None = None,
+        exclude: list[str] | None = None,
         **kwargs: Any,
     ) -> None:
         if acquisition_cost is not None:
@@ -111,6 +115,7 @@ class BONN(EpisodicPolicyGradient):
         self.target_obs_rate = target_obs_rate
         self.lagrangian_kwargs = lagrangian_kwargs
         self.max_acquisitions = check_budget(max_acquisitions)
+        self.exclude = None if exclude is None else list(exclude)
         self.acquisition_cost = acquisition_cost
         self.low_level = as_low_level(low_level)
         self.cost_warmup = cost_warmup
@@ -192,14 +197,20 @@ class BONN(EpisodicPolicyGradient):
                     "the environment is wrapped in AcquisitionWrapper under other wrappers and has no Monitor: "
                     "put a Monitor under the AcquisitionWrapper (or pass the unwrapped environment)"
                 )
-            env = AcquisitionWrapper(Monitor(env.env), env.acquisition_cost, env.low_level)
+            env = AcquisitionWrapper(Monitor(env.env), env.acquisition_cost, env.low_level, env.max_acquisitions, env.exclude)
         return super().prepare_env(env, n_envs, seed, batched)
 
     def _wrap_vec_env(self, vec_env: VecEnv) -> VecEnv:
         if self._wrapper_settings(vec_env) is not None:
             return vec_env
         assert self.acquisition_cost is not None
-        return AcquisitionVecEnv(vec_env, self.acquisition_cost, self.low_level, getattr(self, "max_acquisitions", None))
+        return AcquisitionVecEnv(
+            vec_env,
+            self.acquisition_cost,
+            self.low_level,
+            getattr(self, "max_acquisitions", None),
+            getattr(self, "exclude", None),
+        )
 
     def current_acquisition_cost(self) -> float:
         """The lambda of the schedule now, delay and warm-up applied (training uses the highest reached)."""

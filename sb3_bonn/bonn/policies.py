@@ -8,6 +8,8 @@ import numpy as np
 import torch as th
 import torch.nn.functional as F
 from gymnasium import spaces
+from stable_baselines3.common.preprocessing import is_image_space, preprocess_obs
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
@@ -21,6 +23,7 @@ from sb3_bonn.common.distributions import (
     sample_categorical,
 )
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, PolicyKernel, RecurrentState, TensorObs
+from sb3_bonn.common.torch_layers import make_extractor
 
 OptionModel = Literal["gru", "linear"]
 Gate = Literal["learned", "coin", "periodic"]
@@ -58,7 +61,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     does, so that the embeddings are learned through the choice as well as through the actor.
 
     ``y_t`` enters nothing but the option model, whose output is selected only where
-    ``sigma_t = 1``: on the other steps ``y_t`` reaches no action and no state. The recurrent
+    ``sigma_t = 1``: on the other steps ``y_t`` reaches no action and no state (an extractor
+    must treat the samples of a batch apart for this to hold: no batch normalisation). The recurrent
     state is ``(h, o_last, counters)``, the counters holding the D-BONN option index and the
     step in the episode. The value baseline (an addition to the paper, offered beside its
     moving average) reads the inputs of the acquisition model, ``(h_{t-1}, x_t)``, which do not
@@ -66,12 +70,26 @@ class BonnPolicy(EpisodicRecurrentPolicy):
 
     :param observation_space: ``Dict({"x": Box, "y": Box})``, and ``"can_acquire"`` under a hard
         budget (``AcquisitionWrapper(..., max_acquisitions=K)``): where it is 0 the gate does not
-        acquire, and its choice there counts in no log-probability nor entropy.
+        acquire, and its choice there counts in no log-probability nor entropy. ``x`` is a vector;
+        ``y`` a vector or an image (``uint8``, channels first as SB3's ``VecTransposeImage``
+        gives it), which without an extractor is flattened and divided by 255.
     :param action_space: ``MultiDiscrete([2, n])``: ``(sigma, a)``.
     :param lr_schedule: learning-rate schedule.
-    :param n_x: size of the representation of ``x`` (``N_x``).
+    :param n_x: size of the representation of ``x`` (``N_x``); unused with ``x_extractor_class``.
     :param n_y: size of the representation of ``y`` (``N_y``); ``None``: ``y`` enters the option
-        model as it is, with no representation (the maze of Section 5.5).
+        model as it is, with no representation (the maze of Section 5.5); unused with
+        ``y_extractor_class``.
+    :param x_extractor_class: a features extractor in SB3's convention (a
+        ``BaseFeaturesExtractor`` subclass, built on the space of ``x`` and applied after SB3's
+        ``preprocess_obs``) in place of the paper's ``relu(W_x x_t)``; its ``features_dim`` is
+        ``N_x``. ``None``: the paper's layer. Not in the paper.
+    :param x_extractor_kwargs: its keyword arguments.
+    :param y_extractor_class: the same for ``y`` in place of ``relu(W_y y_t)``: SB3's
+        ``NatureCNN`` for an image ``y`` of 36 x 36 pixels or more,
+        :class:`~sb3_bonn.common.torch_layers.SmallCNN` for smaller ones. Not in the paper,
+        whose ``y`` are vectors.
+    :param y_extractor_kwargs: its keyword arguments.
+    :param normalize_images: divide an image ``y`` by 255 (SB3's ``normalize_images``).
     :param n_gru: size of the actor's and the option model's states (``N_gru``).
     :param option_model: ``"gru"`` (Section 4.1) or ``"linear"`` (Section 5.2).
     :param n_options: ``K`` for D-BONN (Section 4.3): the option model becomes a choice among
@@ -90,6 +108,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     :param optimizer_kwargs: its keyword arguments.
     :param fast: the fast path's numpy kernels (:class:`BonnKernel` and
         :func:`sb3_bonn.common.kernels.recurrence`) on a CPU device; ``False``: the torch reference.
+        With an extractor the rollout step is the torch one by itself (the kernel transcribes
+        only the paper's layers); the update's recurrence stays the fast one.
     """
 
     def __init__(
@@ -104,6 +124,11 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         n_options: int | None = None,
         gate: Gate = "learned",
         gate_rate: float | None = None,
+        x_extractor_class: type[BaseFeaturesExtractor] | None = None,
+        x_extractor_kwargs: dict[str, Any] | None = None,
+        y_extractor_class: type[BaseFeaturesExtractor] | None = None,
+        y_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
         use_sde: bool = False,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -112,7 +137,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         if not (
             isinstance(observation_space, spaces.Dict)
             and set(observation_space.spaces) in ({"x", "y"}, {"x", "y", "can_acquire"})
-            and all(isinstance(s, spaces.Box) and len(s.shape) == 1 for s in observation_space.spaces.values())
+            and all(isinstance(s, spaces.Box) for s in observation_space.spaces.values())
+            and len(observation_space["x"].shape) == 1
         ):
             raise TypeError(
                 f"BonnPolicy needs the observation space of AcquisitionWrapper, Dict(x=Box, y=Box), got {observation_space}"
@@ -136,22 +162,33 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             action_space,
             lr_schedule,
             use_sde=use_sde,
+            normalize_images=normalize_images,
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
             fast=fast,
         )
         self.n_x, self.n_y, self.n_gru = n_x, n_y, n_gru
+        self.x_extractor_class, self.x_extractor_kwargs = x_extractor_class, x_extractor_kwargs
+        self.y_extractor_class, self.y_extractor_kwargs = y_extractor_class, y_extractor_kwargs
         self.option_model = option_model
         self.n_options = None if n_options is None else int(n_options)
         self.gate, self.gate_rate = gate, None if gate_rate is None else float(gate_rate)
         # The state: h, the last option, and two counters: the D-BONN option index + 1 (0: none
         # yet) and the steps taken in the episode (for the periodic gate).
         self.state_sizes = (n_gru, n_gru, 2)
-        x_dim = observation_space["x"].shape[0]
-        y_dim = observation_space["y"].shape[0]
-        self.x_net = nn.Sequential(nn.Linear(x_dim, n_x), nn.ReLU())
-        self.y_net = nn.Identity() if n_y is None else nn.Sequential(nn.Linear(y_dim, n_y), nn.ReLU())
-        n_y = y_dim if n_y is None else n_y  # the width that enters the option model
+        x_space, y_space = observation_space["x"], observation_space["y"]
+        y_dim = int(np.prod(y_space.shape))  # an image without an extractor enters flattened
+        if x_extractor_class is None:
+            self.x_net: nn.Module = nn.Sequential(nn.Linear(x_space.shape[0], n_x), nn.ReLU())
+        else:
+            self.x_net = make_extractor(x_extractor_class, x_extractor_kwargs, x_space, "x", normalize_images)
+            n_x = self.x_net.features_dim
+        if y_extractor_class is not None:
+            self.y_net: nn.Module = make_extractor(y_extractor_class, y_extractor_kwargs, y_space, "y", normalize_images)
+            n_y = self.y_net.features_dim
+        else:
+            self.y_net = nn.Identity() if n_y is None else nn.Sequential(nn.Linear(y_dim, n_y), nn.ReLU())
+            n_y = y_dim if n_y is None else n_y  # the width that enters the option model
         self.acquisition_net = nn.Linear(n_gru + n_x, 1)
         nn.init.zeros_(self.acquisition_net.bias)
         if self.n_options is None:
@@ -170,7 +207,6 @@ class BonnPolicy(EpisodicRecurrentPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        del data["normalize_images"]  # x and y are vectors: nothing to normalise, no such keyword
         data.update(
             n_x=self.n_x,
             n_y=self.n_y,
@@ -179,14 +215,38 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             n_options=self.n_options,
             gate=self.gate,
             gate_rate=self.gate_rate,
+            x_extractor_class=self.x_extractor_class,
+            x_extractor_kwargs=self.x_extractor_kwargs,
+            y_extractor_class=self.y_extractor_class,
+            y_extractor_kwargs=self.y_extractor_kwargs,
         )
         return data
 
     def acquisitions(self, actions: np.ndarray) -> np.ndarray:
         return actions[..., 0].astype(np.float64)
 
-    def numpy_kernel(self) -> BonnKernel:
+    def numpy_kernel(self) -> BonnKernel | None:
+        # The kernel transcribes the paper's layers; an extractor acts through the torch step.
+        if self.x_extractor_class is not None or self.y_extractor_class is not None:
+            return None
         return BonnKernel(self)
+
+    def _representations(self, obs: dict[str, th.Tensor], lead_dims: int) -> tuple[th.Tensor, th.Tensor]:
+        """
+        ``x_t`` and ``y_t``'s representations, for observations with ``lead_dims`` batch axes in
+        front (1 for a step, 2 for a ``(T, B)`` batch): SB3's preprocessing (images divided by
+        255), then the paper's layer on the flattened part or the part's extractor.
+        """
+        return self._represent("x", obs["x"], lead_dims), self._represent("y", obs["y"], lead_dims)
+
+    def _represent(self, key: str, value: th.Tensor, lead_dims: int) -> th.Tensor:
+        net = self.x_net if key == "x" else self.y_net
+        value = preprocess_obs(value, self.observation_space[key], normalize_images=self.normalize_images)  # type: ignore[assignment]
+        if not isinstance(net, BaseFeaturesExtractor):
+            return net(value.flatten(lead_dims))
+        # An extractor takes one batch axis, as SB3 calls it.
+        lead = value.shape[:lead_dims]
+        return net(value.flatten(0, lead_dims - 1)).reshape(*lead, -1)
 
     # One home for each part of the model, used step by step when acting and over whole
     # episodes when learning.
@@ -250,8 +310,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         # The draws' columns: sigma, the D-BONN index, the action (as BonnKernel takes them).
         u_sigma, u_index, u_action = (None, None, None) if uniforms is None else uniforms.unbind(-1)
         h_prev, o_last, counters = state
-        x_repr = self.x_net(obs["x"].float())
-        y_repr = self.y_net(obs["y"].float())
+        x_repr, y_repr = self._representations(obs, lead_dims=1)
         acq_logit = self._acquisition_logit(self._decision_inputs(h_prev, x_repr), counters[:, 1].long())
         sigma = sample_bernoulli(acq_logit, deterministic, u_sigma)
         log_p = bernoulli_log_prob(acq_logit, sigma)
@@ -289,7 +348,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         """
         assert isinstance(obs, dict)
         with th.no_grad():
-            h, _ = self._transition(self.x_net(obs["x"].float()), state[1], state[0], state[1], th.zeros(len(state[0])))
+            x_repr = self._represent("x", obs["x"], lead_dims=1)
+            h, _ = self._transition(x_repr, state[1], state[0], state[1], th.zeros(len(state[0])))
             return th.softmax(self.action_net(h), dim=-1)
 
     def _actor_states(
@@ -330,8 +390,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
 
     def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
         assert isinstance(obs, dict)
-        x_repr = self.x_net(obs["x"].float())
-        y_repr = self.y_net(obs["y"].float())
+        x_repr, y_repr = self._representations(obs, lead_dims=2)
         sigma = actions[..., 0]
         options = None
         if self.n_options is not None:
@@ -373,6 +432,8 @@ class BonnKernel(PolicyKernel):
         self.policy = policy
         self.x_layer = self._layer(policy.x_net[0])
         self.y_layer = None if policy.n_y is None else self._layer(policy.y_net[0])
+        # An image y is flattened, and divided by 255 as SB3's preprocessing does.
+        self.image_y = policy.normalize_images and is_image_space(policy.observation_space["y"])
         self.acquisition = self._layer(policy.acquisition_net)
         self.actor = K.GruCell(policy.actor_gru)
         self.action = self._layer(policy.action_net)
@@ -408,7 +469,9 @@ class BonnKernel(PolicyKernel):
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
         h_prev, o_last, counters = state
         x_repr = np.maximum(K.linear(np.asarray(obs["x"], dtype=np.float32), *self.x_layer), 0.0)
-        y = np.asarray(obs["y"], dtype=np.float32)
+        y = np.asarray(obs["y"], dtype=np.float32).reshape(len(h_prev), -1)
+        if self.image_y:
+            y = y / np.float32(255.0)
         y_repr = y if self.y_layer is None else np.maximum(K.linear(y, *self.y_layer), 0.0)
         logit = self._gate_logit(np.concatenate([h_prev, x_repr], axis=-1), counters[:, 1])
         sigma, log_p = K.sample_bernoulli(logit, uniforms[:, 0], deterministic)

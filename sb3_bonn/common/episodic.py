@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
@@ -305,10 +306,14 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         :param seed: seed of the copies.
         :param batched: take an environment's batched form where it has one (see :func:`~sb3_bonn.common.vec_env.vectorize`;
             ``None``: the model's ``batched``).
-        :return: the vectorised environment.
+        :return: the vectorised environment, its image observations (BONN's image ``y`` among them)
+            channels first through SB3's ``VecTransposeImage``, as SB3 puts it around its own.
         """
         batched = getattr(self, "batched", True) if batched is None else batched
-        vec_env = self._wrap_vec_env(vectorize(env, n_envs, seed, getattr(self, "verbose", 0), batched))
+        verbose = getattr(self, "verbose", 0)
+        # SB3's own wrapping last (it sees the acquisition step's image y), so that training and
+        # evaluation environments are the same kind.
+        vec_env = BaseAlgorithm._wrap_env(self._wrap_vec_env(vectorize(env, n_envs, seed, verbose, batched)), verbose)
         monitored = [i for i, wrapped in enumerate(vec_env.env_is_wrapped(Monitor)) if wrapped]
         if monitored and not all(vec_env.get_attr("allow_early_resets", monitored)):
             # Refused now rather than at the second update: every collection resets all the

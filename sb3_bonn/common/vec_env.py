@@ -170,10 +170,18 @@ class AcquisitionVecEnv(VecEnvWrapper):
     :param acquisition_cost: lambda, the price of one acquisition.
     :param low_level: what goes to ``x``; ``None`` is the blind setting.
     :param max_acquisitions: a hard budget of acquisitions per episode, as the wrapper's.
+    :param exclude: keys of a ``Dict`` observation that neither part takes, as the wrapper's (a
+        key that SB3's ``VecEnv`` cannot hold, such as text, must be left out by the wrapper on
+        each environment instead).
     """
 
     def __init__(
-        self, venv: VecEnv, acquisition_cost: float, low_level: LowLevel = None, max_acquisitions: int | None = None
+        self,
+        venv: VecEnv,
+        acquisition_cost: float,
+        low_level: LowLevel = None,
+        max_acquisitions: int | None = None,
+        exclude: Sequence[str] | None = None,
     ) -> None:
         if not isinstance(venv.action_space, spaces.Discrete):
             raise TypeError(
@@ -184,7 +192,8 @@ class AcquisitionVecEnv(VecEnvWrapper):
         self.low_level = as_low_level(low_level)
         self.n_actions = int(venv.action_space.n)
         self._action_start = int(venv.action_space.start)
-        self.split = ObservationSplit(venv.observation_space, self.low_level, self.n_actions, max_acquisitions)
+        self.split = ObservationSplit(venv.observation_space, self.low_level, self.n_actions, max_acquisitions, exclude)
+        self.exclude = None if exclude is None else list(exclude)
         self.max_acquisitions = self.split.max_acquisitions
         super().__init__(venv, self.split.observation_space, spaces.MultiDiscrete([2, self.n_actions]))
         self._eye = np.eye(self.n_actions, dtype=np.float32)

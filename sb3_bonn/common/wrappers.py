@@ -9,6 +9,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.preprocessing import is_image_space
 
 from sb3_bonn_envs.noise import check_epsilon, noisy_action
 
@@ -60,6 +61,32 @@ def _flattener(space: spaces.Space) -> Callable[[Any], Any] | None:
     raise TypeError(f"a {type(space).__name__} observation cannot be flattened into x or y")
 
 
+def leave_out(space: spaces.Space, exclude: Sequence[str] | None, low_level: list[Any] | None) -> spaces.Space:
+    """
+    ``space`` without the keys of ``exclude``, which neither ``x`` nor ``y`` holds.
+
+    :param space: the environment's observation space.
+    :param exclude: keys of a ``Dict`` observation to leave out (``None``: none).
+    :param low_level: the keys that go to ``x``, which cannot be left out too.
+    :raises TypeError: for ``exclude`` on an observation that is not a ``Dict``, or a bare string.
+    :raises KeyError: for a key that is not in the observation.
+    :raises ValueError: for a key that ``low_level`` gives to ``x``.
+    """
+    if not exclude:
+        return space
+    if isinstance(exclude, (str, bytes)):
+        raise TypeError(f"exclude is a list of keys, got the string {exclude!r}: write [{exclude!r}]")
+    if not isinstance(space, spaces.Dict):
+        raise TypeError(f"exclude leaves keys of a Dict observation out; this observation is a {type(space).__name__}")
+    missing = [k for k in exclude if k not in space.spaces]
+    if missing:
+        raise KeyError(f"exclude keys {missing} are not in the observation space (keys: {list(space.spaces)})")
+    both = [k for k in exclude if k in (low_level or [])]
+    if both:
+        raise ValueError(f"keys {both} are both in low_level and in exclude: x cannot hold a key that is left out")
+    return spaces.Dict({k: sub for k, sub in space.spaces.items() if k not in exclude})
+
+
 class ObservationSplit:
     """
     How an environment's observation is cut into ``{"x", "y"}``, ``x`` ending with the one-hot of
@@ -67,23 +94,38 @@ class ObservationSplit:
     :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` (a batch of them).
 
     :param space: the environment's observation space, a ``Box`` (or another flat space) or a flat ``Dict``.
+        ``y`` keeps the shape and dtype of an image (SB3's ``is_image_space``) when it is the
+        whole observation or the one key it takes, for a CNN (the policy's ``y_extractor_class``);
+        otherwise ``y`` is flattened to float32, as ``x`` always is.
     :param low_level: what goes to ``x`` (see :class:`AcquisitionWrapper`).
     :param n_actions: the number of actions, whose one-hot ends ``x``.
     :param max_acquisitions: a hard budget of acquisitions per episode (``None``: none). With one,
         ``x`` carries the fraction of the budget left before the action's one-hot, and the key
         ``"can_acquire"`` (1 while the budget lasts, 0 once it is spent) tells the policy which
         choices it has.
+    :param exclude: keys of a ``Dict`` observation that neither part takes (:func:`leave_out`).
     """
 
-    def __init__(self, space: spaces.Space, low_level: LowLevel, n_actions: int, max_acquisitions: int | None = None) -> None:
+    def __init__(
+        self,
+        space: spaces.Space,
+        low_level: LowLevel,
+        n_actions: int,
+        max_acquisitions: int | None = None,
+        exclude: Sequence[str] | None = None,
+    ) -> None:
         low_level = as_low_level(low_level)
         self.max_acquisitions = check_budget(max_acquisitions)
+        space = leave_out(space, exclude, low_level)
         self.keyed = isinstance(space, spaces.Dict)
         if self.keyed:
             assert isinstance(space, spaces.Dict)
             for key, sub in space.spaces.items():
                 if isinstance(sub, (spaces.Dict, spaces.Tuple)):
-                    raise ValueError(f"nested observation spaces are not supported: key {key!r} is a {type(sub).__name__}")
+                    raise ValueError(
+                        f"nested observation spaces are not supported: key {key!r} is a {type(sub).__name__} "
+                        f"(leave it out with exclude=[{key!r}])"
+                    )
             keys = list(space.spaces)
             if low_level is None:
                 x_keys: list[str] = []
@@ -98,7 +140,8 @@ class ObservationSplit:
             if not y_keys:
                 raise ValueError("low_level takes every key: nothing is left for the high-level observation y")
             self.x_parts = [(k, self._key_flattener(k, space.spaces[k])) for k in x_keys]
-            self.y_parts = [(k, self._key_flattener(k, space.spaces[k])) for k in y_keys]
+            image = space.spaces[y_keys[0]] if len(y_keys) == 1 and is_image_space(space.spaces[y_keys[0]]) else None
+            self.y_parts = [(k, None if image is not None else self._key_flattener(k, space.spaces[k])) for k in y_keys]
 
             def bounds(ks: list[str]) -> tuple[np.ndarray, np.ndarray]:
                 parts = [_flat_bounds(space.spaces[k]) for k in ks]
@@ -128,10 +171,12 @@ class ObservationSplit:
             if y_idx.size == 0:
                 raise ValueError("low_level takes every index: nothing is left for the high-level observation y")
             self.x_index, self.y_index = x_idx, y_idx
+            image = space if low_level is None and is_image_space(space) else None
             self.flatten = _flattener(space)
             x_low, x_high, y_low, y_high = low[x_idx], high[x_idx], low[y_idx], high[y_idx]
         else:
             raise TypeError(f"unsupported observation space {space}: use a Box or a flat Dict")
+        self.image_y = image is not None
         extra = n_actions + (self.max_acquisitions is not None)
         parts = {
             "x": spaces.Box(
@@ -139,7 +184,7 @@ class ObservationSplit:
                 np.concatenate([x_high, np.ones(extra, np.float32)]),
                 dtype=np.float32,
             ),
-            "y": spaces.Box(y_low, y_high, dtype=np.float32),
+            "y": image if image is not None else spaces.Box(y_low, y_high, dtype=np.float32),
         }
         if self.max_acquisitions is not None:
             parts["can_acquire"] = spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
@@ -150,7 +195,7 @@ class ObservationSplit:
         try:
             return _flattener(space)
         except TypeError as error:
-            raise TypeError(f"the observation's key {key!r}: {error}") from None
+            raise TypeError(f"the observation's key {key!r}: {error}; leave it out with exclude=[{key!r}]") from None
 
     def __call__(self, obs: Any, prev_action: np.ndarray, used: Any = 0) -> dict[str, np.ndarray]:
         """
@@ -170,11 +215,12 @@ class ObservationSplit:
             x_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.x_parts]
             y_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.y_parts]
             x = np.concatenate([*x_parts, *tail], axis=-1, dtype=np.float32)
-            y = np.concatenate(y_parts, axis=-1, dtype=np.float32)
+            # An image y is kept as it is (copied: the environment may reuse its array).
+            y = np.array(y_parts[0]) if self.image_y else np.concatenate(y_parts, axis=-1, dtype=np.float32)
         else:
             flat = np.asarray(obs) if self.flatten is None else self.flatten(obs)
             x = np.concatenate([flat[..., self.x_index], *tail], axis=-1, dtype=np.float32)
-            y = flat[..., self.y_index].astype(np.float32)
+            y = np.array(obs) if self.image_y else flat[..., self.y_index].astype(np.float32)
         if self.max_acquisitions is None:
             return {"x": x, "y": y}
         return {"x": x, "y": y, "can_acquire": (left > 0).astype(np.float32)}
@@ -250,10 +296,18 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         no budget, the paper's setting). ``x`` then carries the fraction of the budget left and
         the observation a ``"can_acquire"`` key (see :class:`ObservationSplit`); an acquisition
         asked for past the budget is an error. Not in the paper.
+    :param exclude: keys of a ``Dict`` observation that neither ``x`` nor ``y`` takes: the ones
+        the task does not need (a mission string) or that cannot be flattened (text, nested
+        spaces), which are refused otherwise. Not in the paper.
     """
 
     def __init__(
-        self, env: gym.Env, acquisition_cost: float, low_level: LowLevel = None, max_acquisitions: int | None = None
+        self,
+        env: gym.Env,
+        acquisition_cost: float,
+        low_level: LowLevel = None,
+        max_acquisitions: int | None = None,
+        exclude: Sequence[str] | None = None,
     ) -> None:
         if not isinstance(env.action_space, spaces.Discrete):
             raise TypeError(
@@ -262,12 +316,17 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
             )
         acquisition_cost = check_cost(acquisition_cost)
         low_level = as_low_level(low_level)
-        self.split = ObservationSplit(env.observation_space, low_level, int(env.action_space.n), max_acquisitions)
+        self.split = ObservationSplit(env.observation_space, low_level, int(env.action_space.n), max_acquisitions, exclude)
         self.max_acquisitions = self.split.max_acquisitions
+        self.exclude = None if exclude is None else list(exclude)
         self._used = 0
         # Recorded so that gymnasium can rebuild the wrapped environment from its spec.
         gym.utils.RecordConstructorArgs.__init__(
-            self, acquisition_cost=acquisition_cost, low_level=low_level, max_acquisitions=max_acquisitions
+            self,
+            acquisition_cost=acquisition_cost,
+            low_level=low_level,
+            max_acquisitions=max_acquisitions,
+            exclude=self.exclude,
         )
         gym.Wrapper.__init__(self, env)
         self.acquisition_cost = acquisition_cost

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
@@ -14,6 +15,7 @@ from torch import nn
 from sb3_bonn.common import kernels as K
 from sb3_bonn.common.distributions import categorical_log_prob, categorical_log_prob_entropy, sample_categorical
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, PolicyKernel, RecurrentState, TensorObs
+from sb3_bonn.common.torch_layers import make_extractor
 
 
 class GruPolicy(EpisodicRecurrentPolicy):
@@ -30,14 +32,18 @@ class GruPolicy(EpisodicRecurrentPolicy):
     :param n_repr: size of the linear + relu representation of the observation (0: none).
     :param n_gru: size of the GRU state.
     :param use_sde: must be False.
-    :param features_extractor_class: how the observation is flattened (``CombinedExtractor``
-        is used for a ``Dict`` observation when this is left to ``FlattenExtractor``).
+    :param features_extractor_class: SB3's features extractor of the observation: by default it is
+        flattened (``CombinedExtractor`` for a ``Dict`` observation, whose image keys go through
+        ``NatureCNN``); :class:`~sb3_bonn.common.torch_layers.SmallCNN` or ``NatureCNN`` for an
+        image. One that cannot take the observation space is refused when the policy is built.
     :param features_extractor_kwargs: its keyword arguments.
     :param normalize_images: whether to divide image observations by 255.
     :param optimizer_class: the optimizer.
     :param optimizer_kwargs: its keyword arguments.
     :param fast: act with the numpy kernel (:class:`GruKernel`) on a CPU device where the
-        observation is a vector (or a ``Dict`` of them); the update's GRU is torch's either way.
+        observation is a vector (or a ``Dict`` of them) and the extractor flattens it; otherwise
+        (an image, another extractor) the torch step acts by itself. The update's GRU is torch's
+        either way.
     """
 
     def __init__(
@@ -79,7 +85,13 @@ class GruPolicy(EpisodicRecurrentPolicy):
         self.n_repr = n_repr
         self.n_gru = n_gru
         self.state_sizes = (n_gru,)
-        self.features_extractor = self.make_features_extractor()
+        self.features_extractor = make_extractor(
+            self.features_extractor_class,
+            self.features_extractor_kwargs,
+            observation_space,
+            "the observation",
+            normalize_images,
+        )
         n_features = self.features_extractor.features_dim
         self.repr_net = nn.Sequential(nn.Linear(n_features, n_repr), nn.ReLU()) if n_repr else nn.Identity()
         self.gru = nn.GRU(n_repr or n_features, n_gru)
@@ -101,8 +113,9 @@ class GruPolicy(EpisodicRecurrentPolicy):
         space = self.observation_space
         parts = space.spaces.values() if isinstance(space, spaces.Dict) else [space]
         default = self.features_extractor_class in (FlattenExtractor, CombinedExtractor)
-        # Discrete parts are one-hot encoded by SB3's preprocessing: those stay with torch.
-        vectors = all(isinstance(p, (spaces.Box, spaces.MultiBinary)) for p in parts)
+        # Discrete parts are one-hot encoded by SB3's preprocessing, images divided by 255 (and a
+        # Dict's go through NatureCNN): those stay with torch.
+        vectors = all(isinstance(p, (spaces.Box, spaces.MultiBinary)) and not is_image_space(p) for p in parts)
         return GruKernel(self) if default and vectors else None
 
     def step(
