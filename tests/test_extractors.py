@@ -137,6 +137,8 @@ def test_a_key_that_cannot_be_flattened_is_named_with_the_way_to_leave_it_out() 
             "both in low_level and in exclude",
         ),
         (lambda: BONN("BonnPolicy", "Rooms2x2-v0", exclude=["door"]), KeyError, r"exclude keys \['door'\]"),
+        (lambda: BONN("BonnPolicy", CueImage(), exclude=["mission"]), TypeError, r"VecEnvs cannot hold .*'mission', a Text"),
+        (lambda: BONN("BonnPolicy", CueImage, exclude=["mission"]), TypeError, r"exclude=\['mission'\]"),
     ],
 )
 def test_exclude_bad_input(build, error: type[Exception], match: str) -> None:

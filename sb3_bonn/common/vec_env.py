@@ -307,15 +307,40 @@ class _StepInfos(list):  # type: ignore[type-arg]
         return [dict(info) for info in self]
 
 
+def check_held(space: spaces.Space) -> None:
+    """
+    Refuse an observation space that SB3's ``VecEnv`` buffers cannot hold: a key without a
+    fixed shape (text, graphs, sequences), named with the way to leave it out.
+
+    :param space: an environment's observation space.
+    :raises TypeError: naming the first such key.
+    """
+    for key, sub in space.spaces.items() if isinstance(space, spaces.Dict) else [("", space)]:
+        if sub.shape is None:
+            name = f"the observation's key {key!r}" if key else "the observation"
+            how = f"AcquisitionWrapper(env, cost, exclude=[{key!r}])" if key else "a wrapper that makes it an array"
+            raise TypeError(
+                f"SB3's VecEnvs cannot hold {name}, a {type(sub).__name__}: leave it out on each environment with "
+                f"{how} (for example make_vec_env(..., wrapper_class=AcquisitionWrapper, wrapper_kwargs=...))"
+            )
+
+
 class EpisodeVecEnv(DummyVecEnv):
     """
     SB3's ``DummyVecEnv``, returning each step's infos as copies of the dicts (:class:`_StepInfos`).
 
     :param env_fns: functions that make the environments.
+    :raises TypeError: for an observation that a ``VecEnv`` cannot hold (:func:`check_held`).
     """
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
-        super().__init__(env_fns)
+        try:
+            super().__init__(env_fns)
+        except TypeError:
+            # SB3's buffers fail on a space without a shape; the environments are made by then.
+            if getattr(self, "envs", None):
+                check_held(self.envs[0].observation_space)
+            raise
         self.buf_infos = _StepInfos(self.buf_infos)
 
 
@@ -368,6 +393,7 @@ def vectorize(
     elif isinstance(env, VecEnv):
         vec_env = env
     else:
+        check_held(env.observation_space)
         vec_env = BaseAlgorithm._wrap_env(env if is_wrapped(env, Monitor) else Monitor(env), verbose)
     if seed is not None:
         vec_env.seed(seed)
