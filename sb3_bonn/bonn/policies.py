@@ -178,14 +178,16 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         self.state_sizes = (n_gru, n_gru, 2)
         x_space, y_space = observation_space["x"], observation_space["y"]
         y_dim = int(np.prod(y_space.shape))  # an image without an extractor enters flattened
+        self.x_net: nn.Module
+        self.y_net: nn.Module
         if x_extractor_class is None:
-            self.x_net: nn.Module = nn.Sequential(nn.Linear(x_space.shape[0], n_x), nn.ReLU())
+            self.x_net = nn.Sequential(nn.Linear(x_space.shape[0], n_x), nn.ReLU())
         else:
-            self.x_net = make_extractor(x_extractor_class, x_extractor_kwargs, x_space, "x", normalize_images)
-            n_x = self.x_net.features_dim
+            self.x_net = x_extractor = make_extractor(x_extractor_class, x_extractor_kwargs, x_space, "x", normalize_images)
+            n_x = x_extractor.features_dim
         if y_extractor_class is not None:
-            self.y_net: nn.Module = make_extractor(y_extractor_class, y_extractor_kwargs, y_space, "y", normalize_images)
-            n_y = self.y_net.features_dim
+            self.y_net = y_extractor = make_extractor(y_extractor_class, y_extractor_kwargs, y_space, "y", normalize_images)
+            n_y = y_extractor.features_dim
         else:
             self.y_net = nn.Identity() if n_y is None else nn.Sequential(nn.Linear(y_dim, n_y), nn.ReLU())
             n_y = y_dim if n_y is None else n_y  # the width that enters the option model

@@ -90,6 +90,8 @@ def setting_to_env(algo: str, env_id: str, params: dict[str, Any]) -> dict[str, 
                  "low_level": params.pop("low_level", None)}  # fmt: skip
         if params.get("max_acquisitions") is not None:  # the step enforces the budget, the model knows it
             split["max_acquisitions"] = params["max_acquisitions"]
+        if params.get("exclude"):  # the step leaves the keys out, the model checks them
+            split["exclude"] = params["exclude"]
         if ACQUISITION_STEP == "vec_env":
             vec_wrappers = params.pop("vec_env_wrapper", None) or []
             vec_wrappers = list(vec_wrappers) if isinstance(vec_wrappers, list) else [vec_wrappers]
