@@ -115,7 +115,7 @@ def test_an_image_y_is_kept_as_it_is_and_excluded_keys_are_left_out() -> None:
     # A Box image observation in the blind setting is y as it is too.
     boxed = AcquisitionWrapper(image_only(), 0.1)
     assert boxed.observation_space["y"] == CueImage.observation_space["image"]
-    # Beside other keys of y, an image is flattened as before.
+    # The rooms without their doors: y is the goal alone.
     rooms = AcquisitionWrapper(gym.make("Rooms2x2-v0"), 1.0, ["position"], exclude=["doors"])
     assert rooms.observation_space["y"].shape == gym.make("Rooms2x2-v0").observation_space["goal"].shape
 
