@@ -170,10 +170,18 @@ class AcquisitionVecEnv(VecEnvWrapper):
     :param acquisition_cost: lambda, the price of one acquisition.
     :param low_level: what goes to ``x``; ``None`` is the blind setting.
     :param max_acquisitions: a hard budget of acquisitions per episode, as the wrapper's.
+    :param exclude: keys of a ``Dict`` observation that neither part takes, as the wrapper's (a
+        key that SB3's ``VecEnv`` cannot hold, such as text, must be left out by the wrapper on
+        each environment instead).
     """
 
     def __init__(
-        self, venv: VecEnv, acquisition_cost: float, low_level: LowLevel = None, max_acquisitions: int | None = None
+        self,
+        venv: VecEnv,
+        acquisition_cost: float,
+        low_level: LowLevel = None,
+        max_acquisitions: int | None = None,
+        exclude: Sequence[str] | None = None,
     ) -> None:
         if not isinstance(venv.action_space, spaces.Discrete):
             raise TypeError(
@@ -184,7 +192,8 @@ class AcquisitionVecEnv(VecEnvWrapper):
         self.low_level = as_low_level(low_level)
         self.n_actions = int(venv.action_space.n)
         self._action_start = int(venv.action_space.start)
-        self.split = ObservationSplit(venv.observation_space, self.low_level, self.n_actions, max_acquisitions)
+        self.split = ObservationSplit(venv.observation_space, self.low_level, self.n_actions, max_acquisitions, exclude)
+        self.exclude = None if exclude is None else list(exclude)
         self.max_acquisitions = self.split.max_acquisitions
         super().__init__(venv, self.split.observation_space, spaces.MultiDiscrete([2, self.n_actions]))
         self._eye = np.eye(self.n_actions, dtype=np.float32)
@@ -301,6 +310,24 @@ class _StepInfos(list):  # type: ignore[type-arg]
         return [dict(info) for info in self]
 
 
+def check_held(space: spaces.Space) -> None:
+    """
+    Refuse an observation space that SB3's ``VecEnv`` buffers cannot hold: a key without a
+    fixed shape (text, graphs, sequences), named with the way to leave it out.
+
+    :param space: an environment's observation space.
+    :raises TypeError: naming the first such key.
+    """
+    for key, sub in space.spaces.items() if isinstance(space, spaces.Dict) else [("", space)]:
+        if sub.shape is None:
+            name = f"the observation's key {key!r}" if key else "the observation"
+            how = f"AcquisitionWrapper(env, cost, exclude=[{key!r}])" if key else "a wrapper that makes it an array"
+            raise TypeError(
+                f"SB3's VecEnvs cannot hold {name}, a {type(sub).__name__}: leave it out on each environment with "
+                f"{how} (for example make_vec_env(..., wrapper_class=AcquisitionWrapper, wrapper_kwargs=...))"
+            )
+
+
 class _Held(gym.Wrapper[Any, Any, Any, Any]):
     """A paused copy of :class:`EpisodeVecEnv`: its steps change nothing and return the observation it was paused at."""
 
@@ -320,10 +347,17 @@ class EpisodeVecEnv(DummyVecEnv):
     paused until the next reset (:meth:`pause`).
 
     :param env_fns: functions that make the environments.
+    :raises TypeError: for an observation that a ``VecEnv`` cannot hold (:func:`check_held`).
     """
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
-        super().__init__(env_fns)
+        try:
+            super().__init__(env_fns)
+        except TypeError:
+            # SB3's buffers fail on a space without a shape; the environments are made by then.
+            if getattr(self, "envs", None):
+                check_held(self.envs[0].observation_space)
+            raise
         self.buf_infos = _StepInfos(self.buf_infos)
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -416,6 +450,7 @@ def vectorize(
     elif isinstance(env, VecEnv):
         vec_env = env
     else:
+        check_held(env.observation_space)
         vec_env = BaseAlgorithm._wrap_env(env if is_wrapped(env, Monitor) else Monitor(env), verbose)
     if seed is not None:
         vec_env.seed(seed)
