@@ -142,6 +142,36 @@ def planner_asked(cells: np.ndarray, goals: np.ndarray) -> np.ndarray:
     return (cells != goals).any(axis=1)
 
 
+def surroundings(walls: np.ndarray, cells: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """
+    The cheap part of a batch of observations: the wall and goal bits of the 9 cells around each agent.
+
+    :param walls: ``(B, n, n)`` maps, ``True`` on walls.
+    :param cells: ``(B, 2)`` the agents' cells.
+    :param goals: ``(B, 2)`` their goals.
+    :return: ``(B, 18)`` int8: 9 bits "wall", then 9 bits "goal".
+    """
+    wall = around(walls, cells[:, 0], cells[:, 1], NEIGHBOURHOOD)
+    to_goal = goals - cells
+    goal = (NEIGHBOURHOOD[:, 0] == to_goal[:, :1]) & (NEIGHBOURHOOD[:, 1] == to_goal[:, 1:])
+    return np.concatenate([wall, goal], axis=1).astype(np.int8)
+
+
+def instructions(distances: np.ndarray, cells: np.ndarray, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    The planner's instructions to a batch of agents: the one-hot of the next action of a shortest
+    path (read from the distances to each goal), none at the goal.
+
+    :param distances: ``(B, n, n)`` distances to each goal.
+    :param cells: ``(B, 2)`` the agents' cells.
+    :param goals: ``(B, 2)`` their goals.
+    :return: ``(B, 4)`` int8 one-hots, and ``(B,)`` whether the planner was asked.
+    """
+    asked = planner_asked(cells, goals)
+    instruction = (next_actions(distances, cells[:, 0], cells[:, 1])[:, None] == np.arange(4)) & asked[:, None]
+    return instruction.astype(np.int8), asked
+
+
 def observe(
     walls: np.ndarray, distances: np.ndarray, cells: np.ndarray, goals: np.ndarray
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -155,29 +185,24 @@ def observe(
     :param goals: ``(B, 2)`` their goals.
     :return: the observations, ``(B, ...)`` arrays, and ``(B,)`` whether the planner was asked.
     """
-    rows, cols = cells[:, 0], cells[:, 1]
-    wall = around(walls, rows, cols, NEIGHBOURHOOD)
-    to_goal = goals - cells
-    goal = (NEIGHBOURHOOD[:, 0] == to_goal[:, :1]) & (NEIGHBOURHOOD[:, 1] == to_goal[:, 1:])
-    asked = planner_asked(cells, goals)
-    instruction = (next_actions(distances, rows, cols)[:, None] == np.arange(4)) & asked[:, None]
-    surroundings = np.concatenate([wall, goal], axis=1).astype(np.int8)
-    return {"surroundings": surroundings, "instruction": instruction.astype(np.int8)}, asked
+    instruction, asked = instructions(distances, cells, goals)
+    return {"surroundings": surroundings(walls, cells, goals), "instruction": instruction}, asked
 
 
-def new_episode(size: int, rng: np.random.Generator) -> tuple[np.ndarray, tuple[int, int], tuple[int, int], np.ndarray]:
+def new_episode(size: int, rng: np.random.Generator) -> tuple[np.ndarray, tuple[int, int], tuple[int, int]]:
     """
-    An episode's maze, start and goal (two different rooms), and the distances to the goal
-    that the planner reads its instructions from.
+    An episode's maze, start and goal (two different rooms). The planner's breadth-first search
+    from the goal (:func:`bfs_distances`) is left to the caller: the lazy maze runs it only when
+    an instruction is first asked for.
 
     :param size: rooms per side.
     :param rng: the episode's generator.
-    :return: the walls, the start, the goal and the distances.
+    :return: the walls, the start and the goal.
     """
     walls = generate_maze(size, rng)
     rooms = rng.choice(size * size, size=2, replace=False)
     start, goal = ((2 * int(i // size) + 1, 2 * int(i % size) + 1) for i in rooms)
-    return walls, start, goal, bfs_distances(walls, goal)
+    return walls, start, goal
 
 
 def plan(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> int:
@@ -221,6 +246,16 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     and that instruction is the costly high-level observation: use it with
     ``AcquisitionWrapper(env, cost, low_level=["surroundings"])``.
 
+    With ``lazy=True`` (not in the paper) the instruction is computed only when it is bought: the
+    observation holds ``"surroundings"`` alone, and the acquisition step
+    (:class:`~sb3_bonn.AcquisitionWrapper`, ``AcquisitionVecEnv``) calls
+    :meth:`high_level_observation` on the steps that acquire, which runs the planner then (its
+    breadth-first search at the episode's first call, its reading at every call). The episodes
+    are the same as the eager maze's, draw for draw; only ``info["planner_calls"]`` differs,
+    equal to the acquisitions. Lazy is a keyword, off by default, so that ``OracleMaze-v0`` keeps
+    its observation for the agents that see everything (R-PG, SB3's PPO) and the results made
+    with it; ``gym.make("OracleMaze-v0", lazy=True)`` and the batched form's ``lazy=True`` turn it on.
+
     ## Action Space
     ``Discrete(4)``: up, down, left, right; a move into a wall leaves the agent in place. With
     probability ``epsilon`` the action is replaced by a uniformly random one.
@@ -231,7 +266,7 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     ``MultiBinary(4)``, the one-hot of the planner's next action. The planner searches the
     whole map breadth-first from the goal once per episode and reads the next action off those
     distances at every step; ``info["planner_calls"]`` counts the instructions it gave in the
-    episode, and ``info["cell"]``, ``info["goal"]`` and ``info["junction"]``
+    episode (lazy: the ones bought), and ``info["cell"]``, ``info["goal"]`` and ``info["junction"]``
     (3 or more open neighbours) are there for the analysis.
 
     ## Rewards
@@ -243,18 +278,25 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
     ## Registered Configurations
     ``OracleMaze-v0`` (kwargs ``size``, rooms per side, default 5; ``epsilon``, default 0;
-    ``max_steps``).
+    ``max_steps``; ``lazy``, default ``False``).
 
     :param size: rooms per side of the maze (>= 2).
     :param epsilon: probability that an action is replaced by a random one.
     :param max_steps: the time limit (default: 4 x the number of free cells).
     :param render_mode: ``"rgb_array"`` or ``"ansi"``.
+    :param lazy: supply the instruction through :meth:`high_level_observation` only (the lazy
+        ``y`` protocol of :class:`~sb3_bonn.common.wrappers.ObservationSplit`).
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": 8}
 
     def __init__(
-        self, size: int = 5, epsilon: float = 0.0, max_steps: int | None = None, render_mode: str | None = None
+        self,
+        size: int = 5,
+        epsilon: float = 0.0,
+        max_steps: int | None = None,
+        render_mode: str | None = None,
+        lazy: bool = False,
     ) -> None:
         if int(size) != size or size < 2:
             raise ValueError(f"the maze is too small: size must be an integer >= 2 (rooms per side), got {size}")
@@ -266,11 +308,16 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")
         self.render_mode = check_render_mode(render_mode)
         self.action_space = spaces.Discrete(4)
-        self.observation_space = spaces.Dict({"surroundings": spaces.MultiBinary(18), "instruction": spaces.MultiBinary(4)})
+        self.lazy = bool(lazy)
+        cheap = {"surroundings": spaces.MultiBinary(18)}
+        costly = {"instruction": spaces.MultiBinary(4)}
+        self.observation_space = spaces.Dict(cheap if self.lazy else {**cheap, **costly})
+        # The lazy y protocol: what high_level_observation supplies (None: the observation holds it).
+        self.high_level_observation_space = spaces.Dict(costly) if self.lazy else None
         self.walls = generate_maze(self.size, np.random.default_rng(0))
         self.cell = (1, 1)
         self.goal = (1, 1)
-        self.distances = bfs_distances(self.walls, self.goal)
+        self.distances: np.ndarray | None = bfs_distances(self.walls, self.goal)
         self.steps = 0
         self.planner_calls = 0
 
@@ -283,9 +330,29 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         return cell_kind(self.walls, cell) == "junction"
 
     def _obs(self) -> dict[str, np.ndarray]:
-        batch, asked = observe(self.walls[None], self.distances[None], np.array([self.cell]), np.array([self.goal]))
+        cells, goals = np.array([self.cell]), np.array([self.goal])
+        if self.lazy:
+            return {"surroundings": surroundings(self.walls[None], cells, goals)[0]}
+        assert self.distances is not None
+        batch, asked = observe(self.walls[None], self.distances[None], cells, goals)
         self.planner_calls += int(asked[0])
         return {key: value[0] for key, value in batch.items()}
+
+    def high_level_observation(self) -> dict[str, np.ndarray]:
+        """
+        The planner's instruction at the current cell, ``{"instruction": one-hot}`` (zeros at the
+        goal), computed now: the lazy maze's ``y``, which the acquisition step asks for only on
+        the steps that acquire. Counted in ``info["planner_calls"]``.
+
+        :raises RuntimeError: for the eager maze, whose observation holds the instruction already.
+        """
+        if not self.lazy:
+            raise RuntimeError("the maze is eager (lazy=False): its observation holds the instruction already")
+        if self.distances is None:
+            self.distances = bfs_distances(self.walls, self.goal)  # the episode's search, at its first call
+        instruction, asked = instructions(self.distances[None], np.array([self.cell]), np.array([self.goal]))
+        self.planner_calls += int(asked[0])
+        return {"instruction": instruction[0]}
 
     def _info(self, replaced: bool = False) -> dict[str, Any]:
         return {
@@ -300,7 +367,8 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
-        self.walls, self.cell, self.goal, self.distances = new_episode(self.size, self.np_random)
+        self.walls, self.cell, self.goal = new_episode(self.size, self.np_random)
+        self.distances = None if self.lazy else bfs_distances(self.walls, self.goal)
         self.steps = 0
         self.planner_calls = 0
         return self._obs(), self._info()
@@ -362,7 +430,12 @@ class OracleMazeVectorEnv(BatchedEnv):
     ## Registered Configurations
     The ``vector_entry_point`` of ``OracleMaze-v0``:
     ``gym.make_vec("OracleMaze-v0", num_envs=64, vectorization_mode="vector_entry_point")``, or
-    ``sb3_bonn_envs.make_batched("OracleMaze-v0", 64)``.
+    ``sb3_bonn_envs.make_batched("OracleMaze-v0", 64)``; ``lazy=True`` for the lazy form.
+
+    With ``lazy=True``, as :class:`OracleMazeEnv`'s: the observation holds ``"surroundings"``
+    alone, ``single_high_level_observation_space`` is ``Dict(instruction)``, and
+    :meth:`high_level_observation` gives the instructions of the copies asked for, running the
+    planner for those copies only.
 
     :param num_envs: the number of copies.
     :param size: rooms per side of the maze (>= 2).
@@ -370,6 +443,7 @@ class OracleMazeVectorEnv(BatchedEnv):
     :param max_steps: the environment's time limit (default: 4 x the number of free cells).
     :param max_episode_steps: a further time limit, as ``TimeLimit`` (``None``: none).
     :param render_mode: only ``None``.
+    :param lazy: supply the instructions through :meth:`high_level_observation` only.
     """
 
     def __init__(
@@ -380,8 +454,11 @@ class OracleMazeVectorEnv(BatchedEnv):
         max_steps: int | None = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        lazy: bool = False,
     ) -> None:
-        self.maze = OracleMazeEnv(size=size, epsilon=epsilon, max_steps=max_steps)  # the settings, checked
+        self.maze = OracleMazeEnv(size=size, epsilon=epsilon, max_steps=max_steps, lazy=lazy)  # the settings, checked
+        self.lazy = self.maze.lazy
+        self.single_high_level_observation_space = self.maze.high_level_observation_space
         super().__init__(
             num_envs, self.maze.observation_space, self.maze.action_space, epsilon, max_episode_steps, render_mode
         )
@@ -392,18 +469,43 @@ class OracleMazeVectorEnv(BatchedEnv):
         self.goals = np.ones((self.num_envs, 2), dtype=np.int64)
         self.steps = np.zeros(self.num_envs, dtype=np.int64)
         self.planner_calls = np.zeros(self.num_envs, dtype=np.int64)
+        self._planned = np.zeros(self.num_envs, dtype=bool)  # whether the episode's search has run (lazy)
         self._cell_tuples = object_array([divmod(i, n) for i in range(n * n)])  # the infos' cells
 
     def _reset_copies(self, rows: np.ndarray, options: dict[str, Any] | None) -> None:
         for i in rows:
-            self.walls[i], self.cells[i], self.goals[i], self.distances[i] = new_episode(self.maze.size, self._rngs[i])
+            self.walls[i], self.cells[i], self.goals[i] = new_episode(self.maze.size, self._rngs[i])
+            if not self.lazy:
+                self.distances[i] = bfs_distances(self.walls[i], tuple(self.goals[i]))
+        self._planned[rows] = not self.lazy
         self.steps[rows] = 0
         self.planner_calls[rows] = 0
         self._count_planner_calls(rows)
 
     def _count_planner_calls(self, rows: np.ndarray | slice) -> None:
-        # The single environment counts the calls as it makes its observations.
-        self.planner_calls[rows] += planner_asked(self.cells[rows], self.goals[rows])
+        # The single environment counts the calls as it makes its observations; the lazy one as
+        # its instructions are asked for.
+        if not self.lazy:
+            self.planner_calls[rows] += planner_asked(self.cells[rows], self.goals[rows])
+
+    def high_level_observation(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """
+        The planner's instructions to the copies ``rows``, computed now (:meth:`OracleMazeEnv.high_level_observation`
+        for each): the lazy maze's ``y``, asked for by the acquisition step for the copies that acquire.
+
+        :param rows: the copies, distinct indices.
+        :return: ``{"instruction": (len(rows), 4) one-hots}``.
+        :raises RuntimeError: for the eager maze.
+        """
+        if not self.lazy:
+            raise RuntimeError("the maze is eager (lazy=False): its observation holds the instructions already")
+        rows = np.asarray(rows, dtype=np.int64)
+        for i in rows[~self._planned[rows]]:
+            self.distances[i] = bfs_distances(self.walls[i], tuple(self.goals[i]))  # the episode's search, at its first call
+        self._planned[rows] = True
+        instruction, asked = instructions(self.distances[rows], self.cells[rows], self.goals[rows])
+        self.planner_calls[rows] += asked
+        return {"instruction": instruction}
 
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         target = self.cells + MOVES[actions]
@@ -416,6 +518,8 @@ class OracleMazeVectorEnv(BatchedEnv):
         return np.where(reached, GOAL_REWARD, STEP_REWARD), reached, truncated
 
     def _observe(self, rows: np.ndarray | slice) -> dict[str, np.ndarray]:
+        if self.lazy:
+            return {"surroundings": surroundings(self.walls[rows], self.cells[rows], self.goals[rows])}
         return observe(self.walls[rows], self.distances[rows], self.cells[rows], self.goals[rows])[0]
 
     def _infos(self, rows: np.ndarray | slice, replaced: np.ndarray | None) -> Info:

@@ -20,7 +20,14 @@ from sb3_bonn.common.distributions import (
     sample_bernoulli,
     sample_categorical,
 )
-from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, PolicyKernel, RecurrentState, TensorObs
+from sb3_bonn.common.policies import (
+    Acquire,
+    EpisodeEvaluation,
+    EpisodicRecurrentPolicy,
+    PolicyKernel,
+    RecurrentState,
+    TensorObs,
+)
 
 OptionModel = Literal["gru", "linear"]
 Gate = Literal["learned", "coin", "periodic"]
@@ -60,9 +67,11 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     ``y_t`` enters nothing but the option model, whose output is selected only where
     ``sigma_t = 1``: on the other steps ``y_t`` reaches no action and no state. The recurrent
     state is ``(h, o_last, counters)``, the counters holding the D-BONN option index and the
-    step in the episode. The value baseline (an addition to the paper, offered beside its
-    moving average) reads the inputs of the acquisition model, ``(h_{t-1}, x_t)``, which do not
-    depend on the step's own choices; its gradient stops there.
+    step in the episode. On an environment that supplies ``y`` lazily
+    (:class:`~sb3_bonn.common.wrappers.ObservationSplit`), ``y_t`` is bought after ``sigma_t`` is
+    drawn, for the copies that acquire only, and is zeros in the others. The value baseline (an
+    addition to the paper, offered beside its moving average) reads the inputs of the acquisition
+    model, ``(h_{t-1}, x_t)``, which do not depend on the step's own choices; its gradient stops there.
 
     :param observation_space: ``Dict({"x": Box, "y": Box})``, and ``"can_acquire"`` under a hard
         budget (``AcquisitionWrapper(..., max_acquisitions=K)``): where it is 0 the gate does not
@@ -244,14 +253,18 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         }
 
     def step(
-        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False, uniforms: th.Tensor | None = None
+        self,
+        obs: TensorObs,
+        state: RecurrentState,
+        deterministic: bool = False,
+        uniforms: th.Tensor | None = None,
+        acquire: Acquire | None = None,
     ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
         assert isinstance(obs, dict)
         # The draws' columns: sigma, the D-BONN index, the action (as BonnKernel takes them).
         u_sigma, u_index, u_action = (None, None, None) if uniforms is None else uniforms.unbind(-1)
         h_prev, o_last, counters = state
         x_repr = self.x_net(obs["x"].float())
-        y_repr = self.y_net(obs["y"].float())
         acq_logit = self._acquisition_logit(self._decision_inputs(h_prev, x_repr), counters[:, 1].long())
         sigma = sample_bernoulli(acq_logit, deterministic, u_sigma)
         log_p = bernoulli_log_prob(acq_logit, sigma)
@@ -259,6 +272,9 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             # A hard budget spent: no acquisition, and no choice to count.
             allowed = obs["can_acquire"][..., 0].float()
             sigma, log_p = sigma * allowed.long(), log_p * allowed
+        # y once sigma is drawn: a lazy environment supplies it for the copies that acquire only.
+        y = obs["y"] if acquire is None else th.as_tensor(acquire(sigma.cpu().numpy()), device=self.device)
+        y_repr = self.y_net(y.float())
         current = counters[:, 0].long()
         if self.n_options is None:
             option = self._option(x_repr, y_repr, o_last)
@@ -404,17 +420,22 @@ class BonnKernel(PolicyKernel):
         return np.where(due, SURE, -SURE).astype(np.float32)
 
     def step(
-        self, obs: Any, state: tuple[np.ndarray, ...], uniforms: np.ndarray, deterministic: bool = False
+        self,
+        obs: Any,
+        state: tuple[np.ndarray, ...],
+        uniforms: np.ndarray,
+        deterministic: bool = False,
+        acquire: Acquire | None = None,
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
         h_prev, o_last, counters = state
         x_repr = np.maximum(K.linear(np.asarray(obs["x"], dtype=np.float32), *self.x_layer), 0.0)
-        y = np.asarray(obs["y"], dtype=np.float32)
-        y_repr = y if self.y_layer is None else np.maximum(K.linear(y, *self.y_layer), 0.0)
         logit = self._gate_logit(np.concatenate([h_prev, x_repr], axis=-1), counters[:, 1])
         sigma, log_p = K.sample_bernoulli(logit, uniforms[:, 0], deterministic)
         if "can_acquire" in obs:
             allowed = np.asarray(obs["can_acquire"])[:, 0] > 0
             sigma, log_p = sigma * allowed, log_p * allowed
+        y = np.asarray(obs["y"] if acquire is None else acquire(sigma), dtype=np.float32)
+        y_repr = y if self.y_layer is None else np.maximum(K.linear(y, *self.y_layer), 0.0)
         acquired = sigma.astype(bool)[:, None]
         current = counters[:, 0].astype(np.int64)
         option_in = np.concatenate([x_repr, y_repr], axis=-1)

@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns, gae_advantages
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
-from sb3_bonn.common.vec_env import EnvSource, env_copies, vectorize
+from sb3_bonn.common.vec_env import AcquisitionVecEnv, EnvSource, env_copies, vec_high_level, vectorize
 
 Baseline = Literal["moving_average", "value", "none"]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
@@ -314,6 +314,15 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             # Refused now rather than at the second update: every collection resets all the
             # environments, those still inside an episode too.
             raise ValueError("every update starts its episodes afresh: a Monitor here needs allow_early_resets=True")
+        if not isinstance(vec_env, AcquisitionVecEnv) and vec_high_level(vec_env) is not None:
+            # Only the acquisition step asks a lazy environment for y, and only when it is the
+            # outermost VecEnv: anything above it rebuilds the observations without their acquire.
+            raise ValueError(
+                f"the environment supplies y lazily (high_level_observation), which {type(self).__name__} would never "
+                "see here: only BONN's acquisition step, AcquisitionVecEnv as the outermost VecEnv, asks for it. "
+                "Use the environment's eager form (e.g. lazy=False), or give BONN the environment without "
+                "AcquisitionWrapper and without VecEnv wrappers above its acquisition step"
+            )
         if hasattr(self, "observation_space"):
             # A model meets an environment after training too (evaluation): it must be the same kind.
             check_for_correct_spaces(vec_env, self.observation_space, self.action_space)

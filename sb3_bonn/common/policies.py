@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import abstractmethod
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -15,6 +16,18 @@ from stable_baselines3.common.utils import obs_as_tensor
 
 TensorObs = th.Tensor | dict[str, th.Tensor]
 RecurrentState = tuple[th.Tensor, ...]
+# A lazy environment's y for a step's acquisition choices (sb3_bonn.common.wrappers.LazyObservation.acquire).
+Acquire = Callable[[np.ndarray], np.ndarray]
+
+
+def acquirer(observation: Any) -> Acquire | None:
+    """
+    How to buy ``y`` on ``observation``: its ``acquire`` for an observation of an environment that
+    supplies ``y`` lazily (a :class:`~sb3_bonn.common.wrappers.LazyObservation`), else ``None``.
+
+    :param observation: an observation as the environment returned it.
+    """
+    return getattr(observation, "acquire", None)
 
 
 class EpisodeEvaluation(NamedTuple):
@@ -146,7 +159,12 @@ class EpisodicRecurrentPolicy(BasePolicy):
 
     @abstractmethod
     def step(
-        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False, uniforms: th.Tensor | None = None
+        self,
+        obs: TensorObs,
+        state: RecurrentState,
+        deterministic: bool = False,
+        uniforms: th.Tensor | None = None,
+        acquire: Acquire | None = None,
     ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
         """
         Act at one time step in ``n`` environments.
@@ -156,6 +174,8 @@ class EpisodicRecurrentPolicy(BasePolicy):
         :param deterministic: take the most likely choices instead of sampling.
         :param uniforms: ``(n, d)`` draws in [0, 1) that the choices are made from, as the numpy
             kernel makes them (the parity of the two paths is tested this way); ``None``: torch's sampling.
+        :param acquire: for an environment that supplies ``y`` lazily, what gives ``y`` for the
+            step's acquisition choices (``obs["y"]`` is zeros); ``None``: ``obs`` holds ``y``.
         :return: the recorded actions ``(n, k)`` int64 (the environment action first, see
             :meth:`env_actions`), their log-probabilities ``(n,)`` and the new state.
         """
@@ -213,9 +233,14 @@ class EpisodicRecurrentPolicy(BasePolicy):
         return self.extract_features(flat, self.features_extractor).reshape(*lead, -1)
 
     def _predict(  # type: ignore[override]
-        self, observation: TensorObs, state: RecurrentState, episode_starts: th.Tensor, deterministic: bool = False
+        self,
+        observation: TensorObs,
+        state: RecurrentState,
+        episode_starts: th.Tensor,
+        deterministic: bool = False,
+        acquire: Acquire | None = None,
     ) -> tuple[th.Tensor, RecurrentState]:
-        actions, _, state = self.step(observation, self.reset_state(state, episode_starts), deterministic)
+        actions, _, state = self.step(observation, self.reset_state(state, episode_starts), deterministic, acquire=acquire)
         return actions, state
 
     def predict(
@@ -228,13 +253,15 @@ class EpisodicRecurrentPolicy(BasePolicy):
         """
         Act from an observation and the recurrent state, as SB3's recurrent policies do.
 
-        :param observation: the observation (batched or not).
+        :param observation: the observation (batched or not); one of an environment that supplies
+            ``y`` lazily buys it for the environments that acquire (see :func:`acquirer`).
         :param state: the state returned by the previous call, ``None`` at the first one.
         :param episode_start: which environments start an episode now (their state is reset).
         :param deterministic: take the most likely choices instead of sampling.
         :return: the environment actions and the next state (a tuple of ``(n, size)`` arrays).
         """
         self.set_training_mode(False)
+        acquire = acquirer(observation)  # taken first: obs_to_tensor works on a copy
         obs_tensor, vectorized_env = self.obs_to_tensor(observation)
         first = next(iter(obs_tensor.values())) if isinstance(obs_tensor, dict) else obs_tensor
         n_envs = first.shape[0]
@@ -244,7 +271,7 @@ class EpisodicRecurrentPolicy(BasePolicy):
             else:
                 states = tuple(th.as_tensor(s, dtype=th.float32, device=self.device) for s in state)
             starts = th.zeros(n_envs) if episode_start is None else th.as_tensor(episode_start, dtype=th.float32)
-            actions, states = self._predict(obs_tensor, states, starts.to(self.device), deterministic)
+            actions, states = self._predict(obs_tensor, states, starts.to(self.device), deterministic, acquire)
         env_actions = self.env_actions(actions.cpu().numpy())
         if not vectorized_env:
             env_actions = env_actions.squeeze(axis=0)
@@ -273,7 +300,11 @@ class RolloutStepper:
         # Nothing of the collection is differentiated (the update recomputes whole episodes), and
         # inference mode makes a step of the small networks about a fifth cheaper than no_grad.
         with th.inference_mode():
-            actions, log_probs, self.state = self.policy.step(obs_as_tensor(obs, self.policy.device), self.state)  # type: ignore[arg-type]
+            actions, log_probs, self.state = self.policy.step(
+                obs_as_tensor(obs, self.policy.device),  # type: ignore[arg-type]
+                self.state,
+                acquire=acquirer(obs),
+            )
         return actions.cpu().numpy(), log_probs.cpu().numpy()
 
     def reset(self, dones: np.ndarray) -> None:
@@ -301,7 +332,12 @@ class PolicyKernel:
 
     @abstractmethod
     def step(
-        self, obs: Any, state: tuple[np.ndarray, ...], uniforms: np.ndarray, deterministic: bool = False
+        self,
+        obs: Any,
+        state: tuple[np.ndarray, ...],
+        uniforms: np.ndarray,
+        deterministic: bool = False,
+        acquire: Acquire | None = None,
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
         """
         One step in ``n`` environments.
@@ -310,6 +346,7 @@ class PolicyKernel:
         :param state: the recurrent state, numpy arrays ``(n, size)``.
         :param uniforms: ``(n, n_draws)`` draws in [0, 1).
         :param deterministic: the most likely choices instead.
+        :param acquire: a lazy ``y`` for the step's acquisition choices, as the policy's ``step`` takes it.
         :return: the recorded actions ``(n, k)`` int64, their log-probabilities ``(n,)`` and the new state.
         """
 
@@ -330,7 +367,7 @@ class KernelStepper(RolloutStepper):
 
     def __call__(self, obs: np.ndarray | dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         uniforms = np.random.random_sample((self.n_envs, self.kernel.n_draws))
-        actions, log_probs, self.state_np = self.kernel.step(obs, self.state_np, uniforms)
+        actions, log_probs, self.state_np = self.kernel.step(obs, self.state_np, uniforms, acquire=acquirer(obs))
         return actions, log_probs
 
     def reset(self, dones: np.ndarray) -> None:

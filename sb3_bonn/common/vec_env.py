@@ -30,7 +30,14 @@ from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from sb3_bonn.common.wrappers import ActionNoiseWrapper, LowLevel, ObservationSplit, as_low_level, check_cost
+from sb3_bonn.common.wrappers import (
+    ActionNoiseWrapper,
+    HighLevelSupply,
+    LowLevel,
+    ObservationSplit,
+    as_low_level,
+    check_cost,
+)
 from sb3_bonn_envs import make_batched
 from sb3_bonn_envs.noise import check_epsilon
 
@@ -157,6 +164,52 @@ class GymnasiumVecEnv(VecEnv):
         return [None] * self.num_envs
 
 
+def vec_high_level(venv: VecEnv) -> tuple[spaces.Space, Callable[[np.ndarray], Any], str] | None:
+    """
+    The lazy ``y`` of a ``VecEnv``'s environments (see :class:`~sb3_bonn.common.wrappers.ObservationSplit`):
+    their high-level observation space, a function that supplies it for some copies (``rows``)
+    and the method's name; ``None`` for eager environments. A batched environment behind
+    :class:`GymnasiumVecEnv` is asked once for all the rows (``high_level_observation(rows)``);
+    the environments of another ``VecEnv`` one by one (``env_method``).
+
+    :param venv: the environments.
+    :raises TypeError: for environments that declare the space but have no method.
+    """
+    base = venv
+    while isinstance(base, VecEnvWrapper):
+        base = base.venv
+    if isinstance(base, GymnasiumVecEnv):
+        vector = base.vector_env
+        space = getattr(vector, "single_high_level_observation_space", None)
+        name = f"{type(vector).__name__}.high_level_observation(rows)"
+        if space is None:
+            return None
+        method = getattr(vector, "high_level_observation", None)
+        if not callable(method):
+            raise TypeError(
+                f"{type(vector).__name__} declares single_high_level_observation_space but has no "
+                "high_level_observation(rows) method"
+            )
+        return space, method, name
+    if not venv.has_attr("high_level_observation_space"):
+        return None
+    space = venv.get_attr("high_level_observation_space", indices=[0])[0]
+    if space is None:
+        return None
+    spec = venv.get_attr("spec", indices=[0])[0]
+    name = f"{'the environment' if spec is None else spec.id}'s high_level_observation()"
+    if not venv.has_attr("high_level_observation"):
+        raise TypeError("the environments declare high_level_observation_space but have no high_level_observation() method")
+
+    def fetch(rows: np.ndarray) -> Any:
+        values = venv.env_method("high_level_observation", indices=rows.tolist())
+        if not all(isinstance(v, dict) and v.keys() == values[0].keys() for v in values):
+            return values[0]  # not a dict of the same keys from each: the check names what came
+        return {key: np.stack([v[key] for v in values]) for key in values[0]}
+
+    return space, fetch, name
+
+
 class AcquisitionVecEnv(VecEnvWrapper):
     """
     :class:`~sb3_bonn.AcquisitionWrapper` for a whole ``VecEnv``, in one call per step (Section 4
@@ -165,6 +218,11 @@ class AcquisitionVecEnv(VecEnvWrapper):
     ``(sigma, a)`` in ``MultiDiscrete([2, n])``, the reward ``r - acquisition_cost * sigma`` and
     ``info["task_reward"]``, ``info["acquired"]``. The environments' own ``Monitor`` or a
     ``VecMonitor`` under it records the task's reward.
+
+    Environments that supply ``y`` lazily (:func:`vec_high_level`) are asked for it only for the
+    copies that acquire, when the policy calls ``obs.acquire(sigma)`` on the
+    :class:`~sb3_bonn.common.wrappers.LazyObservation` handed out; nothing may stand between
+    this wrapper and the policy that rebuilds the observation (it must be the outermost ``VecEnv``).
 
     :param venv: the environments, with a ``Discrete`` action space.
     :param acquisition_cost: lambda, the price of one acquisition.
@@ -184,7 +242,11 @@ class AcquisitionVecEnv(VecEnvWrapper):
         self.low_level = as_low_level(low_level)
         self.n_actions = int(venv.action_space.n)
         self._action_start = int(venv.action_space.start)
-        self.split = ObservationSplit(venv.observation_space, self.low_level, self.n_actions, max_acquisitions)
+        lazy = vec_high_level(venv)
+        self.split = ObservationSplit(
+            venv.observation_space, self.low_level, self.n_actions, max_acquisitions, None if lazy is None else lazy[0]
+        )
+        self._supply = None if lazy is None else HighLevelSupply(self.split, *lazy[1:], venv.num_envs, batched=True)
         self.max_acquisitions = self.split.max_acquisitions
         super().__init__(venv, self.split.observation_space, spaces.MultiDiscrete([2, self.n_actions]))
         self._eye = np.eye(self.n_actions, dtype=np.float32)
@@ -198,7 +260,12 @@ class AcquisitionVecEnv(VecEnvWrapper):
         self.reset_infos = self.venv.reset_infos
         self._prev_action[:] = 0.0
         self._used[:] = 0
-        return self.split(obs, self._prev_action, self._used)
+        return self._observation(obs)
+
+    def _observation(self, obs: VecEnvObs) -> VecEnvObs:
+        """The split of the environments' observations, which can buy ``y`` if they supply it lazily."""
+        parts = self.split(obs, self._prev_action, self._used)
+        return parts if self._supply is None else self._supply.observation(obs, parts)
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
@@ -211,6 +278,8 @@ class AcquisitionVecEnv(VecEnvWrapper):
             # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
             raise ValueError(f"the actions must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {actions.tolist()}")
         self.split.check_acquisitions(sigma, self._used)
+        if self._supply is not None:
+            self._supply.check_step(sigma)
         self._sigma, self._a = sigma.astype(np.int64), a.astype(np.int64)
         self._used = self._used + self._sigma
         self.venv.step_async(self._a + self._action_start)
@@ -234,7 +303,7 @@ class AcquisitionVecEnv(VecEnvWrapper):
         self._prev_action = np.where(dones[:, None], 0.0, taken).astype(np.float32)
         self._used = np.where(dones, 0, self._used)
         budgeted = (rewards.astype(np.float64) - self.acquisition_cost * self._sigma).astype(np.float32)
-        return self.split(obs, self._prev_action, self._used), budgeted, dones, infos
+        return self._observation(obs), budgeted, dones, infos
 
 
 class EnvMaker:
@@ -247,25 +316,27 @@ class EnvMaker:
     :param env_id: a registered id, or ``module:id`` as ``gymnasium.make`` takes it: the module is
         imported first, so that an environment it registers can be trained from the command line.
     :param epsilon: the probability that an action is replaced by a random one.
+    :param env_kwargs: further keywords of the environment (``{"lazy": True}`` for the lazy maze).
     :raises gymnasium.error.Error: for an id that is not registered.
     """
 
-    def __init__(self, env_id: str, epsilon: float = 0.0) -> None:
+    def __init__(self, env_id: str, epsilon: float = 0.0, env_kwargs: dict[str, Any] | None = None) -> None:
         module, _, name = env_id.rpartition(":")
         if module:
             importlib.import_module(module)
         spec = gym.spec(name)  # an unknown id fails here, before any work
         self.env_id = env_id
         self.epsilon = check_epsilon(epsilon)
+        self.env_kwargs = dict(env_kwargs or {})
         creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
         self.own_noise = "epsilon" in inspect.signature(creator).parameters
 
     def __call__(self) -> gym.Env:
         if self.epsilon == 0.0:
-            return gym.make(self.env_id)
+            return gym.make(self.env_id, **self.env_kwargs)
         if self.own_noise:
-            return gym.make(self.env_id, epsilon=self.epsilon)
-        return ActionNoiseWrapper(gym.make(self.env_id), self.epsilon)
+            return gym.make(self.env_id, epsilon=self.epsilon, **self.env_kwargs)
+        return ActionNoiseWrapper(gym.make(self.env_id, **self.env_kwargs), self.epsilon)
 
     def batched(self, num_envs: int) -> VectorEnv | None:
         """
@@ -275,10 +346,11 @@ class EnvMaker:
 
         :param num_envs: copies.
         """
-        return make_batched(self.env_id, num_envs, epsilon=self.epsilon)
+        return make_batched(self.env_id, num_envs, epsilon=self.epsilon, **self.env_kwargs)
 
     def __repr__(self) -> str:
-        return f"EnvMaker({self.env_id!r}, epsilon={self.epsilon})"
+        kwargs = f", env_kwargs={self.env_kwargs}" if self.env_kwargs else ""
+        return f"EnvMaker({self.env_id!r}, epsilon={self.epsilon}{kwargs})"
 
 
 EnvSource = GymEnv | str | EnvMaker | Callable[[], gym.Env]

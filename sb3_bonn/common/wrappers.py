@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -60,11 +61,61 @@ def _flattener(space: spaces.Space) -> Callable[[Any], Any] | None:
     raise TypeError(f"a {type(space).__name__} observation cannot be flattened into x or y")
 
 
+def merged_space(space: spaces.Space, high_level_space: spaces.Space, low_level: list[Any] | None) -> spaces.Dict:
+    """
+    The observation space of a lazy environment once its lazily supplied keys are in: its
+    observation's ``Dict`` and its ``high_level_observation_space``, in one ``Dict`` (gymnasium
+    orders the keys, so the eager form of the same environment has the same space).
+
+    :param space: the environment's observation space.
+    :param high_level_space: its ``high_level_observation_space``.
+    :param low_level: the keys that go to ``x``.
+    :raises TypeError: for spaces that are not both ``Dict``.
+    :raises ValueError: for keys in both, an empty ``high_level_observation_space``, or a lazy key in ``x``.
+    """
+    if not (isinstance(space, spaces.Dict) and isinstance(high_level_space, spaces.Dict)):
+        raise TypeError(
+            "an environment that supplies y lazily needs a Dict observation space and a Dict "
+            f"high_level_observation_space, whose keys join y; got {space} and {high_level_space}"
+        )
+    if not high_level_space.spaces:
+        raise ValueError("high_level_observation_space is an empty Dict: a lazy environment supplies at least one key")
+    shared = sorted(set(space.spaces) & set(high_level_space.spaces))
+    if shared:
+        raise ValueError(f"the keys {shared} are in both the observation and high_level_observation_space: each comes one way")
+    in_x = [key for key in low_level or [] if key in high_level_space.spaces]
+    if in_x:
+        raise ValueError(
+            f"low_level keys {in_x} are supplied by high_level_observation() on the steps that acquire only: "
+            "they cannot be in x, which is seen at every step"
+        )
+    return spaces.Dict({**space.spaces, **high_level_space.spaces})
+
+
 class ObservationSplit:
     """
     How an environment's observation is cut into ``{"x", "y"}``, ``x`` ending with the one-hot of
     the previous action: one home for :class:`AcquisitionWrapper` (one observation) and
     :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` (a batch of them).
+
+    **Lazy y** (not in the paper): an environment whose ``y`` is costly to compute (a planner, a
+    sensor, a large model) can compute it only on the steps that acquire. Its observation holds the
+    cheap keys only, and it declares the others:
+
+    - a single environment (``gymnasium.Env``): ``high_level_observation_space``, a ``Dict`` of
+      the keys it supplies lazily, and ``high_level_observation()``, their values for the
+      current observation (a dict of arrays of those shapes);
+    - a batched one (``gymnasium.vector.VectorEnv``): ``single_high_level_observation_space`` and
+      ``high_level_observation(rows)``, the values of the copies ``rows``, batch first.
+
+    The acquisition step then calls the method for the copies that acquire and for no other:
+    its observations are :class:`LazyObservation`, whose ``y`` is zeros until the policy, having
+    drawn ``sigma_t``, calls ``acquire(sigma)`` (``BonnPolicy`` does, in training, ``predict``
+    and evaluation). ``y`` is cut as for the eager environment whose observation holds every key
+    (:func:`merged_space`), so a model trained on one acts on the other. Where ``sigma_t = 0``,
+    ``y`` is zeros: it reaches nothing by construction, and a step whose action has ``sigma = 0``
+    where ``y`` was supplied is refused. A ``high_level_observation_space`` of ``None`` is an eager
+    environment.
 
     :param space: the environment's observation space, a ``Box`` (or another flat space) or a flat ``Dict``.
     :param low_level: what goes to ``x`` (see :class:`AcquisitionWrapper`).
@@ -73,11 +124,23 @@ class ObservationSplit:
         ``x`` carries the fraction of the budget left before the action's one-hot, and the key
         ``"can_acquire"`` (1 while the budget lasts, 0 once it is spent) tells the policy which
         choices it has.
+    :param high_level_space: a lazy environment's ``high_level_observation_space`` (``None``: an
+        eager one, whose observation holds ``y``).
     """
 
-    def __init__(self, space: spaces.Space, low_level: LowLevel, n_actions: int, max_acquisitions: int | None = None) -> None:
+    def __init__(
+        self,
+        space: spaces.Space,
+        low_level: LowLevel,
+        n_actions: int,
+        max_acquisitions: int | None = None,
+        high_level_space: spaces.Space | None = None,
+    ) -> None:
         low_level = as_low_level(low_level)
         self.max_acquisitions = check_budget(max_acquisitions)
+        self.high_level_space = high_level_space
+        if high_level_space is not None:
+            space = merged_space(space, high_level_space, low_level)
         self.keyed = isinstance(space, spaces.Dict)
         if self.keyed:
             assert isinstance(space, spaces.Dict)
@@ -144,6 +207,7 @@ class ObservationSplit:
         if self.max_acquisitions is not None:
             parts["can_acquire"] = spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
         self.observation_space = spaces.Dict(parts)
+        self.y_size = int(y_low.shape[0])
 
     @staticmethod
     def _key_flattener(key: str, space: spaces.Space) -> Callable[[Any], Any] | None:
@@ -168,16 +232,54 @@ class ObservationSplit:
             tail = [left / max(self.max_acquisitions, 1), prev_action]
         if self.keyed:
             x_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.x_parts]
-            y_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.y_parts]
             x = np.concatenate([*x_parts, *tail], axis=-1, dtype=np.float32)
-            y = np.concatenate(y_parts, axis=-1, dtype=np.float32)
         else:
             flat = np.asarray(obs) if self.flatten is None else self.flatten(obs)
             x = np.concatenate([flat[..., self.x_index], *tail], axis=-1, dtype=np.float32)
-            y = flat[..., self.y_index].astype(np.float32)
+        # A lazy environment's y is zeros until it is bought (LazyObservation.acquire).
+        y = self.high_level(obs) if self.high_level_space is None else np.zeros((*x.shape[:-1], self.y_size), np.float32)
         if self.max_acquisitions is None:
             return {"x": x, "y": y}
         return {"x": x, "y": y, "can_acquire": (left > 0).astype(np.float32)}
+
+    def high_level(self, obs: Any, supplied: Mapping[str, Any] | None = None) -> np.ndarray:
+        """
+        ``y`` of one observation or a batch: for a lazy environment, of the observation with the
+        values its ``high_level_observation`` supplied for it.
+
+        :param obs: the environment's observation(s).
+        :param supplied: the lazily supplied keys' values (``None``: an eager environment).
+        """
+        if supplied is not None:
+            obs = {**obs, **supplied}
+        if self.keyed:
+            y_parts = [obs[k] if f is None else f(obs[k]) for k, f in self.y_parts]
+            return np.concatenate(y_parts, axis=-1, dtype=np.float32)
+        flat = np.asarray(obs) if self.flatten is None else self.flatten(obs)
+        return flat[..., self.y_index].astype(np.float32)
+
+    def check_supplied(self, value: Any, lead: tuple[int, ...], source: str) -> None:
+        """
+        Refuse what a lazy environment's ``high_level_observation`` returned unless it has the
+        keys and shapes of ``high_level_observation_space``.
+
+        :param value: what it returned (a dict, as the protocol asks).
+        :param lead: the batch axes expected in front (``()`` for one environment, ``(k,)`` for ``k`` copies).
+        :param source: the method, as the error names it.
+        :raises ValueError: naming the key, the shape expected and the shape got.
+        """
+        space = self.high_level_space
+        assert isinstance(space, spaces.Dict)
+        if not isinstance(value, dict) or value.keys() != space.spaces.keys():
+            got = f"the keys {sorted(value)}" if isinstance(value, dict) else f"a {type(value).__name__}"
+            raise ValueError(
+                f"{source} returned {got}, where high_level_observation_space asks for the keys {list(space.spaces)}"
+            )
+        for key, sub in space.spaces.items():
+            shape, expected = np.shape(value[key]), (*lead, *sub.shape)
+            if shape != expected:
+                copies = f" ({lead[0]} copies asked for, then {sub})" if lead else f" ({sub})"
+                raise ValueError(f"{source} returned {key!r} of shape {shape}, where shape {expected} is expected{copies}")
 
     def check_acquisitions(self, sigma: np.ndarray, used: np.ndarray) -> None:
         """
@@ -193,6 +295,107 @@ class ObservationSplit:
             raise ValueError(
                 f"an acquisition was asked for after the episode's budget of {self.max_acquisitions} was spent: "
                 "the observation's 'can_acquire' is 0 there"
+            )
+
+
+class LazyObservation(dict):  # type: ignore[type-arg]
+    """
+    The ``{"x", "y", ...}`` observation of an environment that supplies ``y`` lazily (see
+    :class:`ObservationSplit`): ``y`` is zeros until :meth:`acquire` fills it for the copies that
+    acquire, asking the environment for those copies only. A deep copy (SB3's ``predict`` makes
+    one) or a pickle is a plain dict of the values as they are.
+
+    :param parts: the observation's arrays.
+    :param supply: ``supply(rows)`` gives ``y`` of the rows ``rows`` of the observation, ``(len(rows), y_dim)``.
+    """
+
+    def __init__(self, parts: dict[str, np.ndarray], supply: Callable[[np.ndarray], np.ndarray]) -> None:
+        super().__init__(parts)
+        self._supply = supply
+
+    def acquire(self, sigma: Any) -> np.ndarray:
+        """
+        Fill ``y`` where ``sigma`` is 1 and return it batch first, ``(n, y_dim)``, zeros where
+        ``sigma`` is 0.
+
+        :param sigma: the acquisition choices of the step, ``(n,)`` (one value for one environment).
+        """
+        y = self["y"].reshape(-1, self["y"].shape[-1])  # a view: the observation's y is filled too
+        sigma = np.asarray(sigma).reshape(-1)
+        if sigma.shape != (len(y),):
+            raise ValueError(f"acquire takes one sigma per environment ({len(y)}), got {sigma.shape}")
+        rows = np.flatnonzero(sigma == 1)
+        if rows.size:
+            y[rows] = self._supply(rows)
+        return y
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> dict[str, Any]:
+        return {key: copy.deepcopy(value, memo) for key, value in self.items()}
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return dict, (dict(self),)
+
+
+class HighLevelSupply:
+    """
+    The purchases of a lazy ``y`` step by step, one home for :class:`AcquisitionWrapper` and
+    :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv`: each observation handed out gets a
+    ``supply`` that asks the environment for the rows that acquire, once each, on that step only,
+    checks what it returns and cuts ``y`` from it; :meth:`check_step` refuses an action that did
+    not pay for a ``y`` supplied.
+
+    :param split: the split, built with the environment's ``high_level_observation_space``.
+    :param fetch: ``fetch(rows)`` calls the environment's ``high_level_observation`` for those copies.
+    :param source: the method's name, for the errors.
+    :param n: the copies (1 for one environment).
+    :param batched: whether observations carry a batch axis (a ``VecEnv``'s) or not (one environment's).
+    """
+
+    def __init__(
+        self, split: ObservationSplit, fetch: Callable[[np.ndarray], Any], source: str, n: int, batched: bool
+    ) -> None:
+        self.split, self.fetch, self.source, self.batched = split, fetch, source, batched
+        self._step = 0
+        self._obs: Any = None
+        self._bought = np.zeros(n, dtype=bool)
+
+    def observation(self, obs: Any, parts: dict[str, np.ndarray]) -> LazyObservation:
+        """
+        A new step's observation: ``parts`` (``ObservationSplit`` of ``obs``, ``y`` zeros) that can buy ``y``.
+
+        :param obs: the environment's observation(s), the lazily supplied keys left out.
+        :param parts: its split.
+        """
+        self._step += 1
+        self._obs = obs
+        self._bought[:] = False
+        step = self._step
+        return LazyObservation(parts, lambda rows: self._supply(step, rows))
+
+    def _supply(self, step: int, rows: np.ndarray) -> np.ndarray:
+        if step != self._step:
+            raise RuntimeError("y was asked for on an observation of an earlier step: acquire on the latest one")
+        if self._bought[rows].any():
+            raise RuntimeError(f"y of this step was acquired already for copies {rows[self._bought[rows]].tolist()}")
+        value = self.fetch(rows)
+        self.split.check_supplied(value, (len(rows),) if self.batched else (), self.source)
+        obs = {key: part[rows] for key, part in self._obs.items()} if self.batched else self._obs
+        self._bought[rows] = True
+        y = self.split.high_level(obs, value)
+        return y if self.batched else y[None]
+
+    def check_step(self, sigma: Any) -> None:
+        """
+        Refuse a step whose action does not pay for a ``y`` supplied on it (``sigma = 0`` where
+        it was bought): the no-leak guarantee at the environment's side.
+
+        :param sigma: the step's acquisition choices.
+        """
+        leaked = self._bought & (np.asarray(sigma).reshape(-1) == 0)
+        if leaked.any():
+            raise ValueError(
+                f"y was acquired for copies {np.flatnonzero(leaked).tolist()} whose action has sigma = 0: "
+                "an acquired y is paid for"
             )
 
 
@@ -224,6 +427,27 @@ def check_cost(acquisition_cost: Any) -> float:
     return float(acquisition_cost)
 
 
+def lazy_high_level(env: gym.Env) -> tuple[spaces.Space, Callable[[], Any], str] | None:
+    """
+    A single environment's lazy ``y`` (see :class:`ObservationSplit`), through its wrappers: its
+    ``high_level_observation_space``, its ``high_level_observation`` and that method's name, or
+    ``None`` for an eager environment.
+
+    :param env: the environment.
+    :raises TypeError: for an environment that declares the space but has no method.
+    """
+    if not env.has_wrapper_attr("high_level_observation_space"):
+        return None
+    space = env.get_wrapper_attr("high_level_observation_space")
+    if space is None:
+        return None
+    name = type(env.unwrapped).__name__
+    method = env.get_wrapper_attr("high_level_observation") if env.has_wrapper_attr("high_level_observation") else None
+    if not callable(method):
+        raise TypeError(f"{name} declares high_level_observation_space but has no high_level_observation() method")
+    return space, method, f"{name}.high_level_observation()"
+
+
 class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int], gym.utils.RecordConstructorArgs):
     """
     Turn an environment into the budgeted problem of BONN (Section 4 of the paper).
@@ -238,6 +462,11 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
     ``x_t`` is seen, so the policy is the one that must leave ``y_t`` unused when it does not
     pay for it (``BonnPolicy`` guarantees this). ``x`` always ends with the one-hot of the
     previous action (zeros after a reset), which the paper folds into ``x_t``.
+
+    An environment that supplies ``y`` lazily (``high_level_observation_space`` and
+    ``high_level_observation()``, see :class:`ObservationSplit`) is asked for it only when the
+    policy acquires: the observations are then :class:`LazyObservation`, ``y`` zeros until
+    ``obs.acquire(sigma)``, which ``BonnPolicy.predict`` calls. Not in the paper.
 
     :param env: the environment, with a ``Discrete`` action space and a ``Box`` or a (flat)
         ``Dict`` observation space.
@@ -262,7 +491,11 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
             )
         acquisition_cost = check_cost(acquisition_cost)
         low_level = as_low_level(low_level)
-        self.split = ObservationSplit(env.observation_space, low_level, int(env.action_space.n), max_acquisitions)
+        lazy = lazy_high_level(env)
+        self.split = ObservationSplit(
+            env.observation_space, low_level, int(env.action_space.n), max_acquisitions, None if lazy is None else lazy[0]
+        )
+        self._supply = None if lazy is None else HighLevelSupply(self.split, lambda rows: lazy[1](), lazy[2], 1, batched=False)
         self.max_acquisitions = self.split.max_acquisitions
         self._used = 0
         # Recorded so that gymnasium can rebuild the wrapped environment from its spec.
@@ -280,7 +513,8 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
 
     def _observation(self, obs: Any) -> dict[str, np.ndarray]:
         """Cut a base observation into ``{"x": ..., "y": ...}``; ``x`` ends with the previous action."""
-        return self.split(obs, self._prev_action, self._used)
+        parts = self.split(obs, self._prev_action, self._used)
+        return parts if self._supply is None else self._supply.observation(obs, parts)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -296,6 +530,8 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
             # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
             raise ValueError(f"the action must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {action}")
         self.split.check_acquisitions(sigma, self._used)
+        if self._supply is not None:
+            self._supply.check_step(sigma)
         self._used += sigma
         obs, reward, terminated, truncated, info = self.env.step(a + self._action_start)
         self._prev_action = np.zeros(self.n_actions, dtype=np.float32)

@@ -13,7 +13,24 @@ from torch import nn
 
 from sb3_bonn.common import kernels as K
 from sb3_bonn.common.distributions import categorical_log_prob, categorical_log_prob_entropy, sample_categorical
-from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, PolicyKernel, RecurrentState, TensorObs
+from sb3_bonn.common.policies import (
+    Acquire,
+    EpisodeEvaluation,
+    EpisodicRecurrentPolicy,
+    PolicyKernel,
+    RecurrentState,
+    TensorObs,
+)
+
+
+def refuse_lazy(acquire: Acquire | None) -> None:
+    """
+    Refuse a lazy ``y``: R-PG sees the whole observation at every step, there is nothing to buy.
+
+    :param acquire: what a lazy environment's observation offers (``None``: an eager one).
+    """
+    if acquire is not None:
+        raise TypeError("GruPolicy sees the whole observation at every step: it cannot act on a lazily supplied y")
 
 
 class GruPolicy(EpisodicRecurrentPolicy):
@@ -106,8 +123,14 @@ class GruPolicy(EpisodicRecurrentPolicy):
         return GruKernel(self) if default and vectors else None
 
     def step(
-        self, obs: TensorObs, state: RecurrentState, deterministic: bool = False, uniforms: th.Tensor | None = None
+        self,
+        obs: TensorObs,
+        state: RecurrentState,
+        deterministic: bool = False,
+        uniforms: th.Tensor | None = None,
+        acquire: Acquire | None = None,
     ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
+        refuse_lazy(acquire)
         inputs = self.repr_net(self._features(obs, lead_dims=1))
         _, h = self.gru(inputs.unsqueeze(0), state[0].unsqueeze(0))
         h = h.squeeze(0)
@@ -145,8 +168,14 @@ class GruKernel(PolicyKernel):
         self.action = K.as_array(policy.action_net.weight), K.as_array(policy.action_net.bias)
 
     def step(
-        self, obs: Any, state: tuple[np.ndarray, ...], uniforms: np.ndarray, deterministic: bool = False
+        self,
+        obs: Any,
+        state: tuple[np.ndarray, ...],
+        uniforms: np.ndarray,
+        deterministic: bool = False,
+        acquire: Acquire | None = None,
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        refuse_lazy(acquire)
         n = len(state[0])
         parts = [obs] if self.keys is None else [obs[k] for k in self.keys]
         features = np.concatenate([np.reshape(p, (n, -1)) for p in parts], axis=-1).astype(np.float32)

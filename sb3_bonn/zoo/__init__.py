@@ -34,15 +34,16 @@ DEFAULT_TIMESTEPS = 1_000_000
 SCHEDULED = ("learning_rate", "clip_range")  # the keys rl-zoo3 lets decay with 'lin_<value>'
 
 
-def make_env_source(env_id: str, epsilon: float = 0.0) -> EnvMaker:
+def make_env_source(env_id: str, epsilon: float = 0.0, env_kwargs: dict[str, Any] | None = None) -> EnvMaker:
     """
     The environment of ``env_id`` with the paper's epsilon action noise (see
     :class:`~sb3_bonn.common.vec_env.EnvMaker`), batched where it can be.
 
     :param env_id: the environment id, or ``module:id`` as ``gymnasium.make`` takes it.
     :param epsilon: the probability of a random action.
+    :param env_kwargs: further keywords of the environment (``{"lazy": True}`` for the lazy maze).
     """
-    return EnvMaker(env_id, epsilon)
+    return EnvMaker(env_id, epsilon, env_kwargs)
 
 
 def _literal(node: ast.expr) -> Any:
@@ -268,6 +269,7 @@ def build(
     tensorboard_log: str | None = None,
     hyperparams: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> tuple[BaseAlgorithm, int]:
     """
     Build a model from the YAML hyperparameters and the given overrides, untrained: every
@@ -285,6 +287,7 @@ def build(
     :param hyperparams: a YAML file or folder (see :func:`load_hyperparams`).
     :param overrides: further constructor keywords, applied last (``policy_kwargs`` are merged
         into the file's).
+    :param env_kwargs: further keywords of the environment (see :func:`make_env_source`).
     :return: the model and its training steps.
     """
     if algo not in ALGOS:
@@ -311,7 +314,7 @@ def build(
         raise ValueError(f"timesteps must be >= 1, got {n_timesteps}")
     cls = ALGOS[algo]
     _check_keywords(cls, policy, params)
-    source = make_env_source(env_id, epsilon)
+    source = make_env_source(env_id, epsilon, env_kwargs)
     if issubclass(cls, EpisodicPolicyGradient):
         return cls(policy, source, **params), n_timesteps
     return cls(policy, vectorize(source, n_envs=params.pop("n_envs", 1), seed=seed), **params), n_timesteps
