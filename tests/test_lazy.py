@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
@@ -160,6 +161,8 @@ def test_the_lazy_maze_is_the_eager_maze_step_for_step(seed: int) -> None:
     (obs_e, _), (obs_l, _) = eager.reset(seed=seed), lazy.reset(seed=seed)
     obs_s, _ = single.reset(seed=seed)
     assert lazy.single_observation_space == single.observation_space
+    check_env(OracleMazeEnv(lazy=True, **SMALL), skip_render_check=True)
+    assert single.high_level_observation_space.contains(single.high_level_observation())
     for _ in range(150):
         np.testing.assert_array_equal(obs_e["surroundings"], obs_l["surroundings"])
         np.testing.assert_array_equal(obs_s["surroundings"], obs_l["surroundings"][0])
