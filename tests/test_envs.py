@@ -396,6 +396,9 @@ def test_the_hand_drawn_maze_is_what_the_environment_reads(monkeypatch: pytest.M
     assert int((~env.walls).sum()) == 17 == len(HAND_DISTANCES)
     assert {tuple(c) for c in np.argwhere(~env.walls)} == set(HAND_DISTANCES)
     assert [env.is_junction(c) for c in ((3, 1), (3, 3), (3, 5), (2, 3), (5, 1))] == [True, True, False, False, False]
+    # The distances the planner reads its instructions from are the hand-counted ones, -1 on the walls.
+    assert {c: int(env.distances[c]) for c in HAND_DISTANCES} == HAND_DISTANCES
+    assert (env.distances[env.walls] == -1).all()
     # The surroundings of the start (5, 1): walls all around but above.
     obs = env._obs()
     assert obs["surroundings"][:9].tolist() == [1, 0, 1, 1, 0, 1, 1, 1, 1]
