@@ -89,10 +89,10 @@ PLANTS = [
     ),
     Plant(
         "y-grad-leak-fast",
-        "the same leak in the fast path's hand-written backward (the option GRU gets the gradient on every step)",
+        "the same leak in the fast path's hand-written backward (the options get the gradient on every step)",
         "sb3_bonn/common/kernels.py",
-        "                d_option = np.where(s[t], g + d_o_last, 0.0)\n",
-        "                d_option = g + d_o_last\n",
+        "            d_options[t] = np.where(s[t], g, 0.0)\n",
+        "            d_options[t] = g\n",
         GRAD_Y_FAST,
     ),
     Plant(
@@ -298,15 +298,19 @@ def short(test_id: str) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--only", default=None, help="run only the plants whose name contains this")
-    parser.add_argument("--skip", default=None, help="leave out the plants whose name contains this")
+    parser.add_argument("--only", default=None, help="run only the plants whose name contains one of these (comma-separated)")
+    parser.add_argument("--skip", default=None, help="leave out the plants whose name contains one of these (comma-separated)")
     parser.add_argument("--list", action="store_true", help="list the plants and stop")
     parser.add_argument("--no-control", action="store_true", help="skip the run of the tests on the unchanged copy")
     parser.add_argument("--jobs", type=int, default=1, help="plants tested side by side")
+    parser.add_argument("--merge", action="store_true", help="keep the rows of the plants not run from the table")
     parser.add_argument("--out", type=Path, default=OUT, help="the Markdown table written")
     args = parser.parse_args()
+    only, skip = (None if a is None else a.split(",") for a in (args.only, args.skip))
     plants = [
-        p for p in PLANTS if (args.only is None or args.only in p.name) and (args.skip is None or args.skip not in p.name)
+        p
+        for p in PLANTS
+        if (only is None or any(w in p.name for w in only)) and (skip is None or not any(w in p.name for w in skip))
     ]
     if not plants:
         raise SystemExit(f"no plant's name contains {args.only!r}")
@@ -350,29 +354,49 @@ def main() -> None:
         with ThreadPoolExecutor(args.jobs) as pool:
             rows = list(pool.map(one, plants))
     total = time.perf_counter() - began
-    write_table(args.out, rows, total, " ".join(sys.argv[1:]))
+    write_table(args.out, rows, total, " ".join(sys.argv[1:]), not args.no_control, args.merge)
 
 
-def write_table(path: Path, rows: list[tuple[Plant, list[str], str, float]], total: float, argv: str) -> None:
-    lines = [
-        "# Planted bugs: the test that catches each",
-        "",
-        "Each bug planted alone in a temporary copy of the package, the tests that should catch it",
-        "run on the copy (they all pass on the unchanged copy first). Written by",
-        f"`{' '.join(['nice -n 19 .venv/bin/python benchmarks/planted_bugs.py', argv]).strip()}`",
-        f"in {total / 60:.1f} min of wall time on {platform.node() or 'this machine'} "
-        f"({os.cpu_count()} cores, shared, Python {platform.python_version()}).",
-        "",
-        "| planted change | file | tests run | failed tests (first 3, of all) | caught | wall |",
-        "| --- | --- | --- | --- | --- | ---: |",
-    ]
+TABLE_HEAD = "| plant | planted change | file | tests run | failed tests (first 3, of all) | caught | wall |"
+
+
+def write_table(
+    path: Path, rows: list[tuple[Plant, list[str], str, float]], total: float, argv: str, control: bool, merge: bool
+) -> None:
+    """
+    The table of ``rows``; with ``merge``, the rows of the plants not run this time are kept from
+    the file, and its earlier runs are listed with this one.
+    """
+    runs, kept = [], {}
+    if merge and path.exists():
+        text = path.read_text()
+        runs = [line for line in text.splitlines() if line.startswith("- `nice")]
+        kept = {line.split(" | ")[0].strip("| `"): line for line in text.splitlines() if line.startswith("| `")}
+    runs.append(
+        f"- `{' '.join(['nice -n 19 .venv/bin/python benchmarks/planted_bugs.py', argv]).strip()}`: "
+        f"{total / 60:.1f} min of wall time, {platform.node() or 'this machine'} ({os.cpu_count()} cores, shared), "
+        f"Python {platform.python_version()}, {'after' if control else 'without'} the control run on the unchanged copy"
+    )
     for p, failed, status, wall in rows:
         shown = ", ".join(f"`{short(t)}`" for t in failed[:3])
         if len(failed) > 3:
             shown += f" (+{len(failed) - 3})"
         tests = "`" + " ".join(short(t) for t in p.tests) + "`"
-        lines.append(f"| {p.what} | `{p.file}` | {tests} | {shown or '—'} | {status} | {wall:.0f} s |")
-    lines.append("")
+        kept[p.name] = f"| `{p.name}` | {p.what} | `{p.file}` | {tests} | {shown or '—'} | {status} | {wall:.0f} s |"
+    order = [p.name for p in PLANTS]
+    lines = [
+        "# Planted bugs: the test that catches each",
+        "",
+        "Each bug planted alone in a temporary copy of the package and the tests that should catch it run",
+        "on the copy (`benchmarks/planted_bugs.py`; the plants are its `PLANTS`). The runs:",
+        "",
+        *runs,
+        "",
+        TABLE_HEAD,
+        "| --- | --- | --- | --- | --- | --- | ---: |",
+        *[kept[name] for name in sorted(kept, key=lambda n: order.index(n) if n in order else len(order))],
+        "",
+    ]
     path.write_text("\n".join(lines))
     print(f"wrote {path}")
 

@@ -123,12 +123,14 @@ def test_look_when_told_pays_what_its_docstring_says() -> None:
 
 
 def train_look_when_told(seed: int, **policy_kwargs: Any) -> dict[str, float]:
-    """BONN trained on :class:`LookWhenTold` (lambda 0.1, reached over the first half), then evaluated."""
+    """BONN trained on :class:`LookWhenTold` (lambda 0.1 after 40% of the steps at 0 and 20% rising), then evaluated."""
     model = BONN(
         "BonnPolicy",
         LookWhenTold,
         acquisition_cost=0.1,
-        cost_warmup=0.5,  # y free at first, so that the actor learns to use it before the gate learns it costs
+        # y free at first, so that the actor learns to use it before the gate learns that it costs.
+        cost_delay=0.4,
+        cost_warmup=0.2,
         low_level=[0],
         n_envs=8,
         n_episodes=16,
@@ -136,7 +138,7 @@ def train_look_when_told(seed: int, **policy_kwargs: Any) -> dict[str, float]:
         learning_rate=0.02,
         policy_kwargs=policy_kwargs,
     )
-    model.learn(20_000)
+    model.learn(24_000)
     return evaluate(model, LookWhenTold, n_eval_episodes=400, seed=seed)
 
 
