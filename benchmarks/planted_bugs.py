@@ -43,7 +43,8 @@ COPIED_FILES = ("setup.cfg", "pyproject.toml")
 # The tests that should catch each plant, as pytest's arguments: one configuration of each
 # parametrised test is enough to fail, and keeps a plant's run short.
 GRAD_Y_REFERENCE = ("tests/test_invariants.py", "-k", "gradient_wrt_y and gru-reference-0")
-GRAD_Y_FAST = ("tests/test_invariants.py", "-k", "gradient_wrt_y and gru-fast-0")
+# The option GRU's chain reads y only at acquisitions: the leak reaches y through the feed-forward option model.
+GRAD_Y_FAST = ("tests/test_invariants.py", "-k", "gradient_wrt_y and linear-fast-0")
 NOISE_Y = ("tests/test_invariants.py", "-k", "no_output_and_no_gradient and gru-fast-0")
 CRITIC = ("tests/test_update.py", "-k", "advantage_is_detached and bonn-gru-fast")
 CLIPPED = ("tests/test_update.py", "-k", "clipped_apart and bonn-gru-fast")
