@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from gymnasium import spaces
 
 
 def check_epsilon(epsilon: float) -> float:
@@ -55,3 +58,20 @@ def noisy_actions(
     for i, rng in enumerate(rngs):
         carried_out[i], replaced[i] = noisy_action(rng, int(actions[i]), n_actions, epsilon)
     return carried_out, replaced
+
+
+def noisy_box_action(rng: np.random.Generator, action: Any, space: spaces.Box, epsilon: float) -> tuple[Any, bool]:
+    """
+    :func:`noisy_action` for a bounded ``Box`` action space: with probability ``epsilon`` the
+    action is replaced by one drawn uniformly within the bounds (not in the paper, whose actions
+    are discrete).
+
+    :param rng: the environment's generator.
+    :param action: the action chosen.
+    :param space: the action space, with finite bounds.
+    :param epsilon: the probability of the replacement.
+    :return: the action carried out and whether it was drawn at random.
+    """
+    if epsilon > 0.0 and rng.random() < epsilon:
+        return rng.uniform(space.low, space.high).astype(space.dtype), True
+    return action, False

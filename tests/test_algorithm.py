@@ -377,6 +377,13 @@ def test_wrapped_environments_are_used_as_they_are() -> None:
     assert (raw.env.acquisition_cost, raw.env.low_level) == (2.0, [1, 3])  # the VecEnv-level acquisition step
 
 
+def _multi_binary_vec_env() -> DummyVecEnv:
+    """A VecEnv whose actions are neither Discrete nor Box, which BONN cannot join sigma to."""
+    venv = DummyVecEnv([lambda: gym.make("CartPole-v1")])
+    venv.action_space = gym.spaces.MultiBinary(2)
+    return venv
+
+
 @pytest.mark.parametrize(
     ("build", "error", "match"),
     [
@@ -393,7 +400,7 @@ def test_wrapped_environments_are_used_as_they_are() -> None:
             ValueError,
             "some environments of the VecEnv are wrapped",
         ),
-        (lambda: BONN("BonnPolicy", "MountainCarContinuous-v0"), TypeError, "Discrete action space"),
+        (lambda: BONN("BonnPolicy", _multi_binary_vec_env()), TypeError, "Discrete or a Box action space"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", acquisition_cost=-0.5), ValueError, ">= 0"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", acquisition_cost=float("inf")), ValueError, "finite number"),
         (lambda: BONN("BonnPolicy", "CartPole-v1", acquisition_cost="0.5"), ValueError, "finite number >= 0, got '0.5'"),

@@ -86,7 +86,7 @@ def test_recurrent_predict_contract(algo: str) -> None:
 def test_policies_reject_wrong_spaces_and_sizes() -> None:
     with pytest.raises(TypeError, match=r"Dict\(x=Box, y=Box\)"):
         RPG(BonnPolicy, "CartPole-v1")
-    with pytest.raises(TypeError, match="Discrete action space"):
+    with pytest.raises(TypeError, match="Discrete or a Box action space"):
         RPG(
             "GruPolicy",
             make_vec_env("CartPole-v1", wrapper_class=AcquisitionWrapper, wrapper_kwargs={"acquisition_cost": 0.5}),

@@ -55,8 +55,10 @@ def test_the_vec_env_acquisition_step_refuses_bad_input() -> None:
     for bad in ([[2, 0], [0, 0]], [[0, 2], [0, 0]], [[0, -1], [1, 1]], [[0, 0]]):
         with pytest.raises(ValueError, match=r"MultiDiscrete|shape"):
             venv.step(np.array(bad))
-    with pytest.raises(TypeError, match="Discrete action space"):
-        AcquisitionVecEnv(make_vec_env("Pendulum-v1", n_envs=2), 0.5)
+    binary = DummyVecEnv([lambda: gym.make("CartPole-v1")])
+    binary.action_space = gym.spaces.MultiBinary(2)
+    with pytest.raises(TypeError, match="Discrete or a Box action space"):
+        AcquisitionVecEnv(binary, 0.5)
     with pytest.raises(ValueError, match="acquisition_cost"):
         AcquisitionVecEnv(make_vec_env("CartPole-v1", n_envs=2), -1.0)
 

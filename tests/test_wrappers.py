@@ -162,7 +162,7 @@ def test_check_env(make, low_level) -> None:
 @pytest.mark.parametrize(
     ("env", "kwargs", "error", "match"),
     [
-        (lambda: gym.make("MountainCarContinuous-v0"), {}, TypeError, "Discrete action space"),
+        (lambda: DictEnv(action_space=spaces.MultiBinary(2)), {}, TypeError, "Discrete or a Box action space"),
         (lambda: gym.make("CartPole-v1"), {"acquisition_cost": -1.0}, ValueError, ">= 0"),
         (lambda: gym.make("CartPole-v1"), {"acquisition_cost": float("nan")}, ValueError, "finite"),
         (lambda: gym.make("CartPole-v1"), {"low_level": [4]}, IndexError, "out of range"),

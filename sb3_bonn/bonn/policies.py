@@ -44,7 +44,10 @@ class BonnPolicy(EpisodicRecurrentPolicy):
       ``o_t = tanh(W [x_t, y_t])`` that the paper uses on CartPole and LunarLander (Section 5.2)
       and the authors' code uses everywhere;
     - actor model: ``h_t = o_t`` when ``sigma_t = 1``, else ``h_t = gru_act(x_t, h_{t-1})``;
-      ``a_t ~ softmax(f_act(h_t))`` with ``f_act`` linear;
+      ``a_t ~ softmax(f_act(h_t))`` with ``f_act`` linear, or, for a ``Box`` action space (not
+      in the paper), ``a_t ~ N(f_act(h_t), exp(log_std)^2)`` with a state-independent
+      ``log_std`` as SB3's ``DiagGaussianDistribution``, the unclipped sample recorded and
+      scored, clipped into the bounds only on its way to the environment;
     - the joint log-probability ``log P(sigma_t | h_{t-1}, x_t) + log P(a_t | h_t)`` of the
       update rule (equation 4).
 
@@ -67,7 +70,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     :param observation_space: ``Dict({"x": Box, "y": Box})``, and ``"can_acquire"`` under a hard
         budget (``AcquisitionWrapper(..., max_acquisitions=K)``): where it is 0 the gate does not
         acquire, and its choice there counts in no log-probability nor entropy.
-    :param action_space: ``MultiDiscrete([2, n])``: ``(sigma, a)``.
+    :param action_space: the joint action ``(sigma, a)`` of :class:`~sb3_bonn.common.wrappers.JointAction`:
+        ``MultiDiscrete([2, n])``, or ``Box(1 + d)`` with ``sigma`` in the first slot (within [0, 1]).
     :param lr_schedule: learning-rate schedule.
     :param n_x: size of the representation of ``x`` (``N_x``).
     :param n_y: size of the representation of ``y`` (``N_y``); ``None``: ``y`` enters the option
@@ -85,6 +89,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         4, 4, 4, 5, ... at 0.234). A rounded period would compare it at a different rate from the
         learned gate's. The rest of the model is trained as usual.
     :param gate_rate: the acquisition rate of the control gates.
+    :param log_std_init: the Gaussian actor's initial log standard deviation (``Box`` actions;
+        SB3's default, 0).
     :param use_sde: must be False.
     :param optimizer_class: the optimizer (Adam in the paper).
     :param optimizer_kwargs: its keyword arguments.
@@ -104,6 +110,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         n_options: int | None = None,
         gate: Gate = "learned",
         gate_rate: float | None = None,
+        log_std_init: float = 0.0,
         use_sde: bool = False,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -117,8 +124,20 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             raise TypeError(
                 f"BonnPolicy needs the observation space of AcquisitionWrapper, Dict(x=Box, y=Box), got {observation_space}"
             )
-        if not (isinstance(action_space, spaces.MultiDiscrete) and len(action_space.nvec) == 2 and action_space.nvec[0] == 2):
-            raise TypeError(f"BonnPolicy needs the joint action space MultiDiscrete([2, n]), got {action_space}")
+        actor_space: spaces.Space
+        if isinstance(action_space, spaces.MultiDiscrete) and len(action_space.nvec) == 2 and action_space.nvec[0] == 2:
+            actor_space = spaces.Discrete(int(action_space.nvec[1]))
+        elif (
+            isinstance(action_space, spaces.Box)
+            and action_space.shape[0] >= 2
+            and (action_space.low[0], action_space.high[0]) == (0.0, 1.0)
+        ):
+            actor_space = spaces.Box(action_space.low[1:], action_space.high[1:], dtype=action_space.dtype)
+        else:
+            raise TypeError(
+                f"BonnPolicy needs the joint action space (sigma, a) of AcquisitionWrapper, MultiDiscrete([2, n]) "
+                f"or a Box of 1 + d slots whose first is within [0, 1]; got {action_space}"
+            )
         if min(n_x, n_gru, 1 if n_y is None else n_y) < 1:
             raise ValueError(f"n_x, n_y and n_gru must be >= 1, got {n_x}, {n_y}, {n_gru}")
         if option_model not in ("gru", "linear"):
@@ -144,6 +163,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         self.option_model = option_model
         self.n_options = None if n_options is None else int(n_options)
         self.gate, self.gate_rate = gate, None if gate_rate is None else float(gate_rate)
+        self.log_std_init = log_std_init
         # The state: h, the last option, and two counters: the D-BONN option index + 1 (0: none
         # yet) and the steps taken in the episode (for the periodic gate).
         self.state_sizes = (n_gru, n_gru, 2)
@@ -164,7 +184,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             self.option_embeddings = nn.Parameter(th.empty(self.n_options, n_gru).uniform_(-1.0, 1.0))
             self.option_score = nn.Linear(n_x + n_y, n_gru)
         self.actor_gru = nn.GRUCell(n_x, n_gru)
-        self.action_net = nn.Linear(n_gru, int(action_space.nvec[1]))
+        self._make_actor(actor_space, n_gru, log_std_init)
         self.value_net = nn.Linear(n_gru + n_x, 1)
         self._make_optimizer(lr_schedule)
 
@@ -179,6 +199,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             n_options=self.n_options,
             gate=self.gate,
             gate_rate=self.gate_rate,
+            log_std_init=self.log_std_init,
         )
         return data
 
@@ -232,10 +253,15 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         h = th.where(acquired, option, self.actor_gru(x_repr, h_prev))
         return h, th.where(acquired, option, o_last)
 
+    @property
+    def index_column(self) -> int:
+        """D-BONN's column of the current option in a recorded action: after ``sigma`` and the actor's columns."""
+        return 1 + self.actor_width
+
     def batch_statistics(self, actions: np.ndarray, mask: np.ndarray) -> dict[str, float]:
         if self.n_options is None:
             return {}
-        chosen = actions[..., 2][mask & (actions[..., 0] == 1)]
+        chosen = actions[..., self.index_column][mask & (actions[..., 0] == 1)].astype(np.int64)
         usage = np.bincount(chosen, minlength=self.n_options) / max(len(chosen), 1)
         used = usage[usage > 0]
         return {
@@ -247,8 +273,10 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         self, obs: TensorObs, state: RecurrentState, deterministic: bool = False, uniforms: th.Tensor | None = None
     ) -> tuple[th.Tensor, th.Tensor, RecurrentState]:
         assert isinstance(obs, dict)
-        # The draws' columns: sigma, the D-BONN index, the action (as BonnKernel takes them).
-        u_sigma, u_index, u_action = (None, None, None) if uniforms is None else uniforms.unbind(-1)
+        # The draws' columns: sigma, the D-BONN index, the action's (as BonnKernel takes them).
+        u_sigma, u_index, u_action = (
+            (None, None, None) if uniforms is None else (uniforms[:, 0], uniforms[:, 1], uniforms[:, 2:])
+        )
         h_prev, o_last, counters = state
         x_repr = self.x_net(obs["x"].float())
         y_repr = self.y_net(obs["y"].float())
@@ -270,12 +298,11 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             option = self.option_embeddings[index]
             current = th.where(sigma.bool(), index + 1, current)
         h, o_last = self._transition(x_repr, option, h_prev, o_last, sigma)
-        logits = self.action_net(h)
-        action = sample_categorical(logits, deterministic, u_action)
-        log_p_action = categorical_log_prob(logits, action)
-        columns = [sigma, action] if self.n_options is None else [sigma, action, current - 1]
+        action, log_p_action = self._act(h, deterministic, u_action)
+        columns = [sigma.unsqueeze(-1), action] + ([] if self.n_options is None else [(current - 1).unsqueeze(-1)])
         counters = th.stack([current.float(), counters[:, 1] + 1], dim=-1)
-        return th.stack(columns, dim=-1), log_p + log_p_action, (h, o_last, counters)
+        recorded = th.cat([c.to(self.action_dtype) for c in columns], dim=-1)
+        return recorded, log_p + log_p_action, (h, o_last, counters)
 
     def action_probs_without_y(self, obs: TensorObs, state: RecurrentState) -> th.Tensor:
         """
@@ -287,6 +314,8 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         :param state: the recurrent state before the step.
         :return: ``(n, n_actions)`` probabilities.
         """
+        if not isinstance(self.actor_space, spaces.Discrete):
+            raise TypeError(f"action probabilities are those of a Discrete actor; this one acts in {self.actor_space}")
         assert isinstance(obs, dict)
         with th.no_grad():
             h, _ = self._transition(self.x_net(obs["x"].float()), state[1], state[0], state[1], th.zeros(len(state[0])))
@@ -332,11 +361,11 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         assert isinstance(obs, dict)
         x_repr = self.x_net(obs["x"].float())
         y_repr = self.y_net(obs["y"].float())
-        sigma = actions[..., 0]
+        sigma = actions[..., 0].long()
         options = None
         if self.n_options is not None:
             # The index column holds the current option; on acquisition steps, the one just drawn.
-            index = actions[..., 2].clamp(min=0)
+            index = actions[..., self.index_column].long().clamp(min=0)
             options = self.option_embeddings[index]
         h_prev_seq, h_seq = self._actor_states(x_repr, y_repr, sigma, options)
         # The decisions given the states are batched over the whole episode after the recurrence.
@@ -347,7 +376,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
             # Where the budget was spent the gate had no choice: it is neither credited nor blamed.
             allowed = obs["can_acquire"][..., 0].float()
             log_p_sigma, ent_sigma = log_p_sigma * allowed, ent_sigma * allowed
-        log_p_action, ent_action = categorical_log_prob_entropy(self.action_net(h_seq), actions[..., 1])
+        log_p_action, ent_action = self._actor_log_prob_entropy(h_seq, actions[..., 1 : self.index_column])
         log_p, entropy = log_p_sigma + log_p_action, ent_sigma + ent_action
         if self.n_options is not None:
             # Equation (5): the option index is a choice only where an acquisition was made.
@@ -363,19 +392,21 @@ class BonnKernel(PolicyKernel):
     """
     :meth:`BonnPolicy.step` in numpy, on views of the policy's parameters (the fast path's
     rollout step; Section 4.1, Algorithm 1, as the policy's docstring gives it). Draws: one
-    uniform each for ``sigma_t``, D-BONN's index and ``a_t``.
+    uniform each for ``sigma_t`` and D-BONN's index, then the actor's (one for a discrete
+    ``a_t``, two per dimension of a Gaussian one: :class:`~sb3_bonn.common.kernels.ActorHead`).
 
     :param policy: the policy whose layers it reads.
     """
 
     def __init__(self, policy: BonnPolicy) -> None:
-        super().__init__(policy.state_sizes, n_draws=3)
+        super().__init__(policy.state_sizes, n_draws=2 + policy.actor_draws)
         self.policy = policy
         self.x_layer = self._layer(policy.x_net[0])
         self.y_layer = None if policy.n_y is None else self._layer(policy.y_net[0])
         self.acquisition = self._layer(policy.acquisition_net)
         self.actor = K.GruCell(policy.actor_gru)
-        self.action = self._layer(policy.action_net)
+        self.actor_head = K.ActorHead(policy.action_net, policy.log_std)
+        self.dtype = np.float32 if policy.log_std is not None else np.int64
         self.option_gru = K.GruCell(policy.option_net) if isinstance(getattr(policy, "option_net", None), nn.GRUCell) else None
         if policy.n_options is not None:
             self.option_layer = self._layer(policy.option_score)
@@ -431,10 +462,11 @@ class BonnKernel(PolicyKernel):
         h_act, _ = self.actor.forward(self.actor.input_part(x_repr), h_prev)
         h = np.where(acquired, option, h_act)
         o_last = np.where(acquired, option, o_last)
-        action, log_p_action = K.sample_categorical(K.linear(h, *self.action), uniforms[:, 2], deterministic)
-        columns = [sigma, action] if self.policy.n_options is None else [sigma, action, current - 1]
+        action, log_p_action = self.actor_head(h, uniforms[:, 2:], deterministic)
+        columns = [sigma[:, None], action] + ([] if self.policy.n_options is None else [(current - 1)[:, None]])
         counters = np.stack([current.astype(np.float32), counters[:, 1] + 1], axis=-1)
-        return np.stack(columns, axis=-1), (log_p + log_p_action).astype(np.float32), (h, o_last, counters)
+        recorded = np.concatenate(columns, axis=-1).astype(self.dtype)
+        return recorded, (log_p + log_p_action).astype(np.float32), (h, o_last, counters)
 
 
 class DiscreteBonnPolicy(BonnPolicy):

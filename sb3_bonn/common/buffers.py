@@ -19,8 +19,8 @@ class EpisodeBatch:
     A batch of ``B`` complete episodes, time-major and padded to the longest one ``T``.
 
     :param observations: ``(T, B, ...)`` tensors (a dict of them for a ``Dict`` space).
-    :param actions: the policy's recorded actions, ``(T, B, k)`` int64: the environment action,
-        then any internal action of the policy.
+    :param actions: the policy's recorded actions, ``(T, B, k)`` int64 (float32 with a Gaussian
+        actor): the environment action, then any internal action of the policy.
     :param rewards: the rewards the environment returned (the budgeted ``r*`` for BONN), ``(T, B)``.
     :param task_rewards: ``info["task_reward"]`` where present, otherwise the reward, ``(T, B)``.
     :param log_probs: the log-probabilities of the actions at sampling time, ``(T, B)``.

@@ -1,10 +1,12 @@
-"""Sampling and log-probabilities of the two kinds of choices the policies make.
+"""Sampling and log-probabilities of the choices the policies make: categorical, Bernoulli, diagonal Gaussian.
 
 Written out rather than taken from ``torch.distributions``: at one step of a few environments
 the distribution objects cost more than the networks they sample from.
 """
 
 from __future__ import annotations
+
+import math
 
 import torch as th
 import torch.nn.functional as F
@@ -82,3 +84,50 @@ def bernoulli_log_prob_entropy(logit: th.Tensor, choice: th.Tensor) -> tuple[th.
     """
     entropy = F.softplus(logit) - th.sigmoid(logit) * logit
     return bernoulli_log_prob(logit, choice), entropy
+
+
+LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+def standard_normal(uniforms: th.Tensor) -> th.Tensor:
+    """
+    Standard normal draws from pairs of uniform ones by the Box-Muller transform, as the fast
+    path's kernel makes them (:func:`sb3_bonn.common.kernels.standard_normal`), in float64.
+
+    :param uniforms: ``(n, 2 d)`` draws in [0, 1): the first ``d`` columns give the radii, the last ``d`` the angles.
+    :return: ``(n, d)`` draws.
+    """
+    u = uniforms.to(th.float64)
+    radius, angle = u.chunk(2, dim=-1)
+    return th.sqrt(-2.0 * th.log1p(-radius)) * th.cos(2.0 * math.pi * angle)
+
+
+def sample_gaussian(mean: th.Tensor, log_std: th.Tensor, deterministic: bool, uniforms: th.Tensor | None = None) -> th.Tensor:
+    """
+    Draw from the diagonal Gaussian ``N(mean, exp(log_std)^2)`` (its mean if deterministic), as
+    SB3's ``DiagGaussianDistribution`` with its state-independent ``log_std``.
+
+    :param mean: ``(n, d)`` means.
+    :param log_std: ``(d,)`` log standard deviations.
+    :param deterministic: take the mean instead of sampling.
+    :param uniforms: ``(n, 2 d)`` draws in [0, 1) turned into normal ones by :func:`standard_normal`;
+        ``None``: torch's ``randn``.
+    """
+    if deterministic:
+        return mean
+    noise = th.randn_like(mean) if uniforms is None else standard_normal(uniforms).to(mean.dtype)
+    return mean + log_std.exp() * noise
+
+
+def gaussian_log_prob_entropy(mean: th.Tensor, log_std: th.Tensor, action: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """
+    Log-density of ``action`` under ``N(mean, exp(log_std)^2)``, summed over the last axis, and the entropy.
+
+    :param mean: ``(..., d)`` means.
+    :param log_std: ``(d,)`` log standard deviations.
+    :param action: ``(..., d)`` actions (the unclipped samples).
+    """
+    z = (action - mean) * th.exp(-log_std)
+    log_p = (-0.5 * z * z - log_std - LOG_SQRT_2PI).sum(dim=-1)
+    entropy = (0.5 + LOG_SQRT_2PI + log_std).sum().expand(log_p.shape)
+    return log_p, entropy

@@ -23,6 +23,7 @@ from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns,
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
 from sb3_bonn.common.vec_env import EnvSource, env_copies, vectorize
+from sb3_bonn.common.wrappers import check_action_space
 
 Baseline = Literal["moving_average", "value", "none"]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
@@ -277,7 +278,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             seed=seed,
             device=device,
             _init_setup_model=False,
-            supported_action_spaces=(spaces.Discrete, spaces.MultiDiscrete),
+            supported_action_spaces=(spaces.Discrete, spaces.MultiDiscrete, spaces.Box),
         )
         self.n_episodes = n_episodes
         self.baseline = baseline
@@ -309,6 +310,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         """
         batched = getattr(self, "batched", True) if batched is None else batched
         vec_env = self._wrap_vec_env(vectorize(env, n_envs, seed, getattr(self, "verbose", 0), batched))
+        check_action_space(vec_env.action_space, type(self).__name__)  # before SB3's bare assertion
         monitored = [i for i, wrapped in enumerate(vec_env.env_is_wrapped(Monitor)) if wrapped]
         if monitored and not all(vec_env.get_attr("allow_early_resets", monitored)):
             # Refused now rather than at the second update: every collection resets all the

@@ -97,6 +97,67 @@ def sample_categorical(logits: np.ndarray, uniform: np.ndarray, deterministic: b
     return choice, np.take_along_axis(log_p, choice[:, None], axis=-1)[:, 0]
 
 
+LOG_SQRT_2PI = 0.5 * np.log(2.0 * np.pi)
+
+
+def standard_normal(uniforms: np.ndarray) -> np.ndarray:
+    """
+    Standard normal draws from pairs of uniform ones (Box-Muller), in float64: the torch
+    counterpart is :func:`sb3_bonn.common.distributions.standard_normal`.
+
+    :param uniforms: ``(n, 2 d)`` draws in [0, 1): radii in the first ``d`` columns, angles in the last ``d``.
+    """
+    radius, angle = np.split(np.asarray(uniforms, dtype=np.float64), 2, axis=-1)
+    return np.sqrt(-2.0 * np.log1p(-radius)) * np.cos(2.0 * np.pi * angle)
+
+
+def sample_gaussian(
+    mean: np.ndarray, log_std: np.ndarray, uniforms: np.ndarray, deterministic: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    A draw from ``N(mean, exp(log_std)^2)`` (diagonal) and its log-density, computed from the
+    float32 draw that is recorded, so that the update's recomputation finds the same value.
+
+    :param mean: ``(n, d)``.
+    :param log_std: ``(d,)``.
+    :param uniforms: ``(n, 2 d)`` draws in [0, 1) (see :func:`standard_normal`).
+    :param deterministic: the mean instead.
+    """
+    noise = standard_normal(uniforms).astype(np.float32)
+    action = mean if deterministic else (mean + np.exp(log_std) * noise).astype(np.float32)
+    z = (action - mean) * np.exp(-log_std)
+    return action, (-0.5 * z * z - log_std - LOG_SQRT_2PI).sum(axis=-1)
+
+
+class ActorHead:
+    """
+    The actor's last layer and its draw in numpy, for the policy's action space: a softmax over
+    ``Discrete`` actions (one uniform draw, the choice as an int64 column) or the diagonal
+    Gaussian of a ``Box`` (``2 d`` draws, the unclipped sample as ``d`` float32 columns).
+
+    :param action_net: the linear layer giving the logits or the mean.
+    :param log_std: the Gaussian's state-independent log standard deviations (``None``: discrete).
+    """
+
+    def __init__(self, action_net: th.nn.Linear, log_std: th.Tensor | None) -> None:
+        self.weight, self.bias = as_array(action_net.weight), as_array(action_net.bias)
+        self.log_std = None if log_std is None else as_array(log_std)
+
+    def __call__(self, h: np.ndarray, uniforms: np.ndarray, deterministic: bool) -> tuple[np.ndarray, np.ndarray]:
+        """
+        The actions' columns ``(n, m)`` and their log-probabilities ``(n,)`` from the states ``h``.
+
+        :param h: ``(n, H)``.
+        :param uniforms: ``(n, k)`` draws in [0, 1), the head's share of a step's draws.
+        :param deterministic: the most likely action instead.
+        """
+        out = linear(h, self.weight, self.bias)
+        if self.log_std is None:
+            choice, log_p = sample_categorical(out, uniforms[:, 0], deterministic)
+            return choice[:, None], log_p
+        return sample_gaussian(out, self.log_std, uniforms, deterministic)
+
+
 class GruCell:
     """
     One step of ``torch.nn.GRUCell`` on numpy views of its parameters, and its backward pass.

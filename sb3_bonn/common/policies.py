@@ -12,6 +12,16 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
 from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.common.utils import obs_as_tensor
+from torch import nn
+
+from sb3_bonn.common.distributions import (
+    categorical_log_prob,
+    categorical_log_prob_entropy,
+    gaussian_log_prob_entropy,
+    sample_categorical,
+    sample_gaussian,
+)
+from sb3_bonn.common.wrappers import check_action_space
 
 TensorObs = th.Tensor | dict[str, th.Tensor]
 RecurrentState = tuple[th.Tensor, ...]
@@ -65,6 +75,9 @@ class EpisodicRecurrentPolicy(BasePolicy):
 
     state_sizes: tuple[int, ...]
     value_net: th.nn.Module
+    actor_space: spaces.Discrete | spaces.Box
+    action_net: nn.Linear
+    log_std: nn.Parameter | None
 
     def __init__(
         self,
@@ -80,7 +93,8 @@ class EpisodicRecurrentPolicy(BasePolicy):
         fast: bool = True,
     ) -> None:
         if use_sde:
-            raise ValueError("state-dependent exploration is for continuous actions; these policies act in discrete spaces")
+            raise ValueError("state-dependent exploration is not offered: the Gaussian actor's log_std is state-independent")
+        check_action_space(action_space, type(self).__name__)
         super().__init__(
             observation_space,
             action_space,
@@ -121,6 +135,73 @@ class EpisodicRecurrentPolicy(BasePolicy):
         kernel = self.numpy_kernel() if self.uses_kernels else None
         return RolloutStepper(self, n_envs) if kernel is None else KernelStepper(kernel, n_envs)
 
+    def _make_actor(self, actor_space: spaces.Space, latent_dim: int, log_std_init: float) -> None:
+        """
+        The actor's last layer on its ``latent_dim`` state: the logits of a softmax over a
+        ``Discrete`` space (the paper's actor), or for a ``Box`` the mean of a diagonal Gaussian
+        whose log standard deviation is a state-independent parameter ``log_std`` started at
+        ``log_std_init``, as SB3's ``DiagGaussianDistribution``. The Gaussian is not in the paper,
+        whose actions are discrete; it samples without squashing, its samples are clipped into the
+        bounds only on their way to the environment (:meth:`env_actions`), and the
+        log-probabilities are those of the unclipped samples, as SB3's PPO and A2C do.
+
+        :param actor_space: the space of the actor's own action (for BONN, without ``sigma``).
+        :param latent_dim: the size of the state the layer reads.
+        :param log_std_init: the Gaussian's initial log standard deviation (unused for ``Discrete``).
+        """
+        self.actor_space = actor_space  # type: ignore[assignment]
+        if isinstance(actor_space, spaces.Box):
+            self.action_net = nn.Linear(latent_dim, actor_space.shape[0])
+            self.log_std = nn.Parameter(th.full((actor_space.shape[0],), float(log_std_init)))
+        else:
+            assert isinstance(actor_space, spaces.Discrete)
+            self.action_net = nn.Linear(latent_dim, int(actor_space.n))
+            self.register_parameter("log_std", None)
+
+    @property
+    def actor_width(self) -> int:
+        """The actor's columns in a recorded action: 1 (the index) for ``Discrete``, ``d`` for a ``Box``."""
+        return self.actor_space.shape[0] if isinstance(self.actor_space, spaces.Box) else 1
+
+    @property
+    def actor_draws(self) -> int:
+        """The uniform draws the actor takes per step: 1 for ``Discrete``, ``2 d`` (Box-Muller) for a ``Box``."""
+        return 2 * self.actor_width if isinstance(self.actor_space, spaces.Box) else 1
+
+    @property
+    def action_dtype(self) -> th.dtype:
+        """The dtype of the recorded actions: int64 for discrete choices, float32 with a Gaussian actor."""
+        return th.float32 if isinstance(self.actor_space, spaces.Box) else th.int64
+
+    def _act(self, h: th.Tensor, deterministic: bool, uniforms: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor]:
+        """
+        The actor's draw from the states ``h`` ``(n, H)``: the action's columns ``(n, m)`` in
+        :attr:`action_dtype` and their log-probabilities ``(n,)``.
+
+        :param h: the actor's states.
+        :param deterministic: the most likely action instead.
+        :param uniforms: ``(n, actor_draws)`` draws in [0, 1) (the kernel's); ``None``: torch's sampling.
+        """
+        out = self.action_net(h)
+        if self.log_std is None:
+            action = sample_categorical(out, deterministic, None if uniforms is None else uniforms[:, 0])
+            return action.unsqueeze(-1), categorical_log_prob(out, action)
+        action = sample_gaussian(out, self.log_std, deterministic, uniforms)
+        return action, gaussian_log_prob_entropy(out, self.log_std, action)[0]
+
+    def _actor_log_prob_entropy(self, h: th.Tensor, columns: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """
+        Log-probabilities and entropies ``(...)`` of the recorded actor columns ``(..., m)``, given
+        the states ``h`` ``(..., H)``.
+
+        :param h: the actor's states.
+        :param columns: the actor's part of the recorded actions.
+        """
+        out = self.action_net(h)
+        if self.log_std is None:
+            return categorical_log_prob_entropy(out, columns[..., 0].long())
+        return gaussian_log_prob_entropy(out, self.log_std, columns.float())
+
     def _make_optimizer(self, lr_schedule: Schedule) -> None:
         """Create the optimizer over every parameter, once the networks exist."""
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
@@ -156,8 +237,8 @@ class EpisodicRecurrentPolicy(BasePolicy):
         :param deterministic: take the most likely choices instead of sampling.
         :param uniforms: ``(n, d)`` draws in [0, 1) that the choices are made from, as the numpy
             kernel makes them (the parity of the two paths is tested this way); ``None``: torch's sampling.
-        :return: the recorded actions ``(n, k)`` int64 (the environment action first, see
-            :meth:`env_actions`), their log-probabilities ``(n,)`` and the new state.
+        :return: the recorded actions ``(n, k)`` in :attr:`action_dtype` (the environment action
+            first, see :meth:`env_actions`), their log-probabilities ``(n,)`` and the new state.
         """
 
     @abstractmethod
@@ -179,6 +260,10 @@ class EpisodicRecurrentPolicy(BasePolicy):
         """
         if isinstance(self.action_space, spaces.Discrete):
             return actions[:, 0]
+        if isinstance(self.action_space, spaces.Box):
+            # Clipped into the bounds on the way to the environment, as SB3 clips; the recorded,
+            # unclipped sample is what the log-probabilities are of.
+            return np.clip(actions[:, : self.action_space.shape[0]], self.action_space.low, self.action_space.high)
         assert isinstance(self.action_space, spaces.MultiDiscrete)
         return actions[:, : len(self.action_space.nvec)]
 
@@ -310,7 +395,8 @@ class PolicyKernel:
         :param state: the recurrent state, numpy arrays ``(n, size)``.
         :param uniforms: ``(n, n_draws)`` draws in [0, 1).
         :param deterministic: the most likely choices instead.
-        :return: the recorded actions ``(n, k)`` int64, their log-probabilities ``(n,)`` and the new state.
+        :return: the recorded actions ``(n, k)`` (int64, or float32 with a Gaussian actor), their
+            log-probabilities ``(n,)`` and the new state.
         """
 
 

@@ -30,7 +30,14 @@ from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from sb3_bonn.common.wrappers import ActionNoiseWrapper, LowLevel, ObservationSplit, as_low_level, check_cost
+from sb3_bonn.common.wrappers import (
+    ActionNoiseWrapper,
+    JointAction,
+    LowLevel,
+    ObservationSplit,
+    as_low_level,
+    check_cost,
+)
 from sb3_bonn_envs import make_batched
 from sb3_bonn_envs.noise import check_epsilon
 
@@ -161,12 +168,13 @@ class AcquisitionVecEnv(VecEnvWrapper):
     """
     :class:`~sb3_bonn.AcquisitionWrapper` for a whole ``VecEnv``, in one call per step (Section 4
     of the paper): observations ``{"x", "y"}`` cut as the wrapper cuts them, ``x`` ending with the
-    one-hot of the previous action (zeros at an episode's start), the joint action
-    ``(sigma, a)`` in ``MultiDiscrete([2, n])``, the reward ``r - acquisition_cost * sigma`` and
+    previous action (zeros at an episode's start), the joint action ``(sigma, a)`` in
+    ``MultiDiscrete([2, n])`` or, for a ``Box`` action space, the ``Box`` of
+    :class:`~sb3_bonn.common.wrappers.JointAction`, the reward ``r - acquisition_cost * sigma`` and
     ``info["task_reward"]``, ``info["acquired"]``. The environments' own ``Monitor`` or a
     ``VecMonitor`` under it records the task's reward.
 
-    :param venv: the environments, with a ``Discrete`` action space.
+    :param venv: the environments, with a ``Discrete`` or a bounded one-axis ``Box`` action space.
     :param acquisition_cost: lambda, the price of one acquisition.
     :param low_level: what goes to ``x``; ``None`` is the blind setting.
     :param max_acquisitions: a hard budget of acquisitions per episode, as the wrapper's.
@@ -175,22 +183,15 @@ class AcquisitionVecEnv(VecEnvWrapper):
     def __init__(
         self, venv: VecEnv, acquisition_cost: float, low_level: LowLevel = None, max_acquisitions: int | None = None
     ) -> None:
-        if not isinstance(venv.action_space, spaces.Discrete):
-            raise TypeError(
-                f"AcquisitionVecEnv needs a Discrete action space, got {venv.action_space}: "
-                "the acquisition decision is joined to a discrete action"
-            )
+        self.joint = JointAction(venv.action_space, "AcquisitionVecEnv")
         self.acquisition_cost = check_cost(acquisition_cost)
         self.low_level = as_low_level(low_level)
-        self.n_actions = int(venv.action_space.n)
-        self._action_start = int(venv.action_space.start)
-        self.split = ObservationSplit(venv.observation_space, self.low_level, self.n_actions, max_acquisitions)
+        self.split = ObservationSplit(venv.observation_space, self.low_level, self.joint, max_acquisitions)
         self.max_acquisitions = self.split.max_acquisitions
-        super().__init__(venv, self.split.observation_space, spaces.MultiDiscrete([2, self.n_actions]))
-        self._eye = np.eye(self.n_actions, dtype=np.float32)
-        self._prev_action = np.zeros((self.num_envs, self.n_actions), dtype=np.float32)
+        super().__init__(venv, self.split.observation_space, self.joint.space)
+        self._prev_action = self.joint.blank(self.num_envs)
+        self._taken = self.joint.blank(self.num_envs)  # the previous-action part of x after this step
         self._sigma = np.zeros(self.num_envs, dtype=np.int64)
-        self._a = np.zeros(self.num_envs, dtype=np.int64)
         self._used = np.zeros(self.num_envs, dtype=np.int64)
 
     def reset(self) -> VecEnvObs:
@@ -202,23 +203,18 @@ class AcquisitionVecEnv(VecEnvWrapper):
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
-        if actions.shape != (self.num_envs, 2) or actions.dtype.kind not in "iu":
-            raise ValueError(
-                f"the actions must be (sigma, a) integer pairs of shape ({self.num_envs}, 2), got {actions.shape}"
-            )
-        sigma, a = actions[:, 0], actions[:, 1]
-        if ((sigma != 0) & (sigma != 1)).any() or (a < 0).any() or (a >= self.n_actions).any():
-            # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
-            raise ValueError(f"the actions must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {actions.tolist()}")
+        if actions.shape[:1] != (self.num_envs,):
+            raise ValueError(f"the actions must be one (sigma, a) per environment, {self.num_envs}; got shape {actions.shape}")
+        sigma, env_actions, self._taken = self.joint.split(actions)
         self.split.check_acquisitions(sigma, self._used)
-        self._sigma, self._a = sigma.astype(np.int64), a.astype(np.int64)
+        self._sigma = sigma
         self._used = self._used + self._sigma
-        self.venv.step_async(self._a + self._action_start)
+        self.venv.step_async(env_actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
         self.reset_infos = self.venv.reset_infos
-        taken = self._eye[self._a]
+        taken = self._taken
         ended = [i for i in np.flatnonzero(dones) if infos[i].get("terminal_observation") is not None]
         if ended:
             # The last observation of an episode followed this step's action, as the wrapper's would;

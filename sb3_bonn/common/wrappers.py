@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_bonn_envs.noise import check_epsilon, noisy_action
+from sb3_bonn_envs.noise import check_epsilon, noisy_action, noisy_box_action
 
 LowLevel = Sequence[int] | Sequence[str] | None
 
@@ -60,22 +60,121 @@ def _flattener(space: spaces.Space) -> Callable[[Any], Any] | None:
     raise TypeError(f"a {type(space).__name__} observation cannot be flattened into x or y")
 
 
+def check_action_space(space: spaces.Space, who: str) -> None:
+    """
+    Refuse a ``Box`` action space that the Gaussian actor and the joint action cannot take: one
+    of more than one axis, or one with an infinite bound.
+
+    :param space: an action space (any other kind passes).
+    :param who: the class named in the error.
+    :raises ValueError: naming the problem.
+    """
+    if not isinstance(space, spaces.Box):
+        return
+    if len(space.shape) != 1:
+        raise ValueError(f"{who} takes a Box action space of one axis, shape (d,); got shape {space.shape}")
+    if not (np.isfinite(space.low).all() and np.isfinite(space.high).all()):
+        raise ValueError(
+            f"{who} needs finite bounds on a Box action space, got low={space.low}, high={space.high}: the "
+            "Gaussian actor's samples are clipped into the bounds before the environment steps, and BONN's x "
+            "carries the previous action within them; declare the bounds the environment accepts"
+        )
+
+
+class JointAction:
+    """
+    BONN's joint action ``(sigma, a)`` over an environment's action space (Section 4), and the
+    previous action that ends ``x``: one home for :class:`AcquisitionWrapper` (one action) and
+    :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` (a batch).
+
+    - ``Discrete(n)``: the joint space is ``MultiDiscrete([2, n])`` and ``x`` ends with the one-hot of ``a``.
+    - ``Box`` of shape ``(d,)`` with finite bounds: the joint space is the ``Box`` of ``1 + d``
+      slots, ``sigma`` in the first (within [0, 1]) and ``a`` in the others (within the
+      environment's bounds), a form that SB3's buffers, ``predict`` and ``evaluate_policy`` carry
+      as they carry any ``Box`` (they take no ``Tuple``). ``sigma = 1`` where the first slot is at
+      least 0.5, so that every point of the space is an action; ``a`` is clipped into the bounds,
+      as SB3 clips before the environment steps, and ``x`` ends with its value (zeros at an
+      episode's start: that part of ``x`` has bounds that take in 0). Not in the paper, whose
+      actions are discrete.
+
+    :param action_space: the environment's action space.
+    :param who: the class named in errors.
+    """
+
+    def __init__(self, action_space: spaces.Space, who: str) -> None:
+        self.continuous = isinstance(action_space, spaces.Box)
+        if isinstance(action_space, spaces.Box):
+            check_action_space(action_space, who)
+            self.low, self.high = action_space.low.astype(np.float32), action_space.high.astype(np.float32)
+            self.dtype = action_space.dtype
+            self.space: spaces.Space = spaces.Box(
+                np.concatenate([[0.0], self.low]).astype(np.float32),
+                np.concatenate([[1.0], self.high]).astype(np.float32),
+                dtype=np.float32,
+            )
+            self.previous_low, self.previous_high = np.minimum(self.low, 0.0), np.maximum(self.high, 0.0)
+        elif isinstance(action_space, spaces.Discrete):
+            self.n, self.start = int(action_space.n), int(action_space.start)
+            self.space = spaces.MultiDiscrete([2, self.n])
+            self.previous_low, self.previous_high = np.zeros(self.n, np.float32), np.ones(self.n, np.float32)
+            self._eye = np.eye(self.n, dtype=np.float32)
+        else:
+            raise TypeError(
+                f"{who} needs a Discrete or a Box action space, got {action_space}: "
+                "the acquisition decision is joined to the action"
+            )
+
+    def blank(self, *lead: int) -> np.ndarray:
+        """
+        The previous action at an episode's start: zeros, ``(*lead, width)``.
+
+        :param lead: leading axes (the number of environments of a batch; none for one).
+        """
+        return np.zeros((*lead, len(self.previous_low)), dtype=np.float32)
+
+    def split(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        A batch of joint actions ``(n, 1 + m)`` as ``sigma`` ``(n,)`` int64, the environment's
+        actions and the previous-action part of the next ``x`` ``(n, width)``.
+
+        :param actions: the joint actions.
+        :raises ValueError: for actions outside the joint space (a discrete ``sigma`` of 2 would
+            charge twice, of -1 pay the agent, a negative ``a`` wrap around), or not finite.
+        """
+        actions = np.asarray(actions)
+        if self.continuous:
+            if actions.ndim != 2 or actions.shape[1] != self.space.shape[0] or not np.isfinite(actions).all():
+                raise ValueError(f"the actions must be finite (sigma, a) rows of {self.space}, got {actions.tolist()}")
+            a = np.clip(actions[:, 1:], self.low, self.high)
+            return (actions[:, 0] >= 0.5).astype(np.int64), a.astype(self.dtype), a.astype(np.float32)
+        whole = actions.dtype.kind in "iu" or (actions.dtype.kind == "f" and bool((actions == np.round(actions)).all()))
+        if actions.ndim != 2 or actions.shape[1] != 2 or not whole:
+            raise ValueError(f"the actions must be (sigma, a) integer pairs of shape (n, 2), got {actions.tolist()}")
+        sigma, a = actions[:, 0].astype(np.int64), actions[:, 1].astype(np.int64)
+        if ((sigma != 0) & (sigma != 1)).any() or (a < 0).any() or (a >= self.n).any():
+            raise ValueError(f"the actions must be (sigma, a) in MultiDiscrete([2, {self.n}]), got {actions.tolist()}")
+        return sigma, a + self.start, self._eye[a]
+
+
 class ObservationSplit:
     """
-    How an environment's observation is cut into ``{"x", "y"}``, ``x`` ending with the one-hot of
-    the previous action: one home for :class:`AcquisitionWrapper` (one observation) and
+    How an environment's observation is cut into ``{"x", "y"}``, ``x`` ending with the previous
+    action (a one-hot, or a ``Box``'s value; see :class:`JointAction`): one home for
+    :class:`AcquisitionWrapper` (one observation) and
     :class:`~sb3_bonn.common.vec_env.AcquisitionVecEnv` (a batch of them).
 
     :param space: the environment's observation space, a ``Box`` (or another flat space) or a flat ``Dict``.
     :param low_level: what goes to ``x`` (see :class:`AcquisitionWrapper`).
-    :param n_actions: the number of actions, whose one-hot ends ``x``.
+    :param joint: the joint action, whose previous-action part ends ``x``.
     :param max_acquisitions: a hard budget of acquisitions per episode (``None``: none). With one,
         ``x`` carries the fraction of the budget left before the action's one-hot, and the key
         ``"can_acquire"`` (1 while the budget lasts, 0 once it is spent) tells the policy which
         choices it has.
     """
 
-    def __init__(self, space: spaces.Space, low_level: LowLevel, n_actions: int, max_acquisitions: int | None = None) -> None:
+    def __init__(
+        self, space: spaces.Space, low_level: LowLevel, joint: JointAction, max_acquisitions: int | None = None
+    ) -> None:
         low_level = as_low_level(low_level)
         self.max_acquisitions = check_budget(max_acquisitions)
         self.keyed = isinstance(space, spaces.Dict)
@@ -132,11 +231,11 @@ class ObservationSplit:
             x_low, x_high, y_low, y_high = low[x_idx], high[x_idx], low[y_idx], high[y_idx]
         else:
             raise TypeError(f"unsupported observation space {space}: use a Box or a flat Dict")
-        extra = n_actions + (self.max_acquisitions is not None)
+        budget = np.zeros(int(self.max_acquisitions is not None), np.float32)
         parts = {
             "x": spaces.Box(
-                np.concatenate([x_low, np.zeros(extra, np.float32)]),
-                np.concatenate([x_high, np.ones(extra, np.float32)]),
+                np.concatenate([x_low, budget, joint.previous_low]),
+                np.concatenate([x_high, budget + 1.0, joint.previous_high]),
                 dtype=np.float32,
             ),
             "y": spaces.Box(y_low, y_high, dtype=np.float32),
@@ -155,11 +254,11 @@ class ObservationSplit:
     def __call__(self, obs: Any, prev_action: np.ndarray, used: Any = 0) -> dict[str, np.ndarray]:
         """
         ``{"x": [x part, prev_action], "y": y part}`` of one observation, or of a batch (then
-        ``prev_action`` is ``(n, n_actions)``); with a budget, ``x`` holds the fraction of it left
+        ``prev_action`` is ``(n, width)``); with a budget, ``x`` holds the fraction of it left
         before ``prev_action``, and ``"can_acquire"`` is there.
 
         :param obs: the environment's observation(s).
-        :param prev_action: the one-hot of the previous action(s), zeros at an episode's start.
+        :param prev_action: the previous action(s) as :meth:`JointAction.split` gives them, zeros at an episode's start.
         :param used: the acquisitions made so far in the episode(s) (with a budget).
         """
         tail = [prev_action]
@@ -236,11 +335,13 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
 
     The wrapper always emits ``y``: the acquisition decision for step ``t`` is taken after
     ``x_t`` is seen, so the policy is the one that must leave ``y_t`` unused when it does not
-    pay for it (``BonnPolicy`` guarantees this). ``x`` always ends with the one-hot of the
-    previous action (zeros after a reset), which the paper folds into ``x_t``.
+    pay for it (``BonnPolicy`` guarantees this). ``x`` always ends with the previous action
+    (zeros after a reset), which the paper folds into ``x_t``: its one-hot for a ``Discrete``
+    action space, its value for a ``Box`` one, whose joint action is the ``Box`` of ``(sigma, a)``
+    described in :class:`JointAction` (``sigma`` thresholded at 0.5, ``a`` clipped into the bounds).
 
-    :param env: the environment, with a ``Discrete`` action space and a ``Box`` or a (flat)
-        ``Dict`` observation space.
+    :param env: the environment, with a ``Discrete`` or a bounded one-axis ``Box`` action space
+        and a ``Box`` or a (flat) ``Dict`` observation space.
     :param acquisition_cost: lambda, the price of one acquisition of ``y`` (>= 0).
     :param low_level: what goes to ``x``. ``None`` is the paper's blind setting: ``x`` is only the
         previous action and ``y`` the whole observation. For a ``Box`` observation, a list of
@@ -255,14 +356,10 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
     def __init__(
         self, env: gym.Env, acquisition_cost: float, low_level: LowLevel = None, max_acquisitions: int | None = None
     ) -> None:
-        if not isinstance(env.action_space, spaces.Discrete):
-            raise TypeError(
-                f"AcquisitionWrapper needs a Discrete action space, got {env.action_space}: "
-                "the acquisition decision is joined to a discrete action"
-            )
+        self.joint = JointAction(env.action_space, "AcquisitionWrapper")
         acquisition_cost = check_cost(acquisition_cost)
         low_level = as_low_level(low_level)
-        self.split = ObservationSplit(env.observation_space, low_level, int(env.action_space.n), max_acquisitions)
+        self.split = ObservationSplit(env.observation_space, low_level, self.joint, max_acquisitions)
         self.max_acquisitions = self.split.max_acquisitions
         self._used = 0
         # Recorded so that gymnasium can rebuild the wrapped environment from its spec.
@@ -272,11 +369,9 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         gym.Wrapper.__init__(self, env)
         self.acquisition_cost = acquisition_cost
         self.low_level = low_level
-        self.n_actions = int(env.action_space.n)
-        self._action_start = int(env.action_space.start)
-        self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
+        self._prev_action = self.joint.blank()
         self.observation_space = self.split.observation_space
-        self.action_space = spaces.MultiDiscrete([2, self.n_actions])
+        self.action_space = self.joint.space
 
     def _observation(self, obs: Any) -> dict[str, np.ndarray]:
         """Cut a base observation into ``{"x": ..., "y": ...}``; ``x`` ends with the previous action."""
@@ -286,20 +381,17 @@ class AcquisitionWrapper(gym.Wrapper[dict[str, np.ndarray], np.ndarray, Any, int
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
-        self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
+        self._prev_action = self.joint.blank()
         self._used = 0
         return self._observation(obs), info
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
-        sigma, a = int(action[0]), int(action[1])
-        if sigma not in (0, 1) or not 0 <= a < self.n_actions:
-            # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
-            raise ValueError(f"the action must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {action}")
+        sigmas, env_actions, previous = self.joint.split(np.asarray(action)[None])
+        sigma = int(sigmas[0])
         self.split.check_acquisitions(sigma, self._used)
         self._used += sigma
-        obs, reward, terminated, truncated, info = self.env.step(a + self._action_start)
-        self._prev_action = np.zeros(self.n_actions, dtype=np.float32)
-        self._prev_action[a] = 1.0
+        obs, reward, terminated, truncated, info = self.env.step(env_actions[0])
+        self._prev_action = previous[0]
         info["task_reward"] = float(reward)
         info["acquired"] = sigma
         return self._observation(obs), float(reward) - self.acquisition_cost * sigma, terminated, truncated, info
@@ -313,24 +405,33 @@ class ActionNoiseWrapper(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstr
     ``info["action_replaced"]`` tells when the environment carried out another.
 
     The rooms and the maze take ``epsilon`` themselves; this wrapper gives the same noise to
-    any environment with a ``Discrete`` action space (CartPole, LunarLander).
+    any environment with a ``Discrete`` action space (CartPole, LunarLander), or with a bounded
+    ``Box`` one (Pendulum, LunarLanderContinuous), where the random action is drawn uniformly
+    within the bounds: the same coin, and the nearest thing to "any action alike" that a
+    continuous space has. The continuous case is not in the paper.
 
     :param env: the environment.
     :param epsilon: the probability of a random action, in [0, 1].
     """
 
     def __init__(self, env: gym.Env, epsilon: float) -> None:
-        if not isinstance(env.action_space, spaces.Discrete):
-            raise TypeError(f"ActionNoiseWrapper needs a Discrete action space, got {env.action_space}")
+        space = env.action_space
+        if not isinstance(space, (spaces.Discrete, spaces.Box)):
+            raise TypeError(f"ActionNoiseWrapper needs a Discrete or a Box action space, got {space}")
+        check_action_space(space, "ActionNoiseWrapper")
         self.epsilon = check_epsilon(epsilon)
         gym.utils.RecordConstructorArgs.__init__(self, epsilon=epsilon)
         gym.Wrapper.__init__(self, env)
-        self._n = int(env.action_space.n)
-        self._start = int(env.action_space.start)
+        self._box = isinstance(space, spaces.Box)
+        self._n = 0 if isinstance(space, spaces.Box) else int(space.n)
+        self._start = 0 if isinstance(space, spaces.Box) else int(space.start)
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        chosen = int(action) - self._start
-        carried_out, replaced = noisy_action(self.np_random, chosen, self._n, self.epsilon)
-        obs, reward, terminated, truncated, info = self.env.step(carried_out + self._start)
+        if self._box:
+            carried_out, replaced = noisy_box_action(self.np_random, action, self.action_space, self.epsilon)
+        else:
+            index, replaced = noisy_action(self.np_random, int(action) - self._start, self._n, self.epsilon)
+            carried_out = index + self._start
+        obs, reward, terminated, truncated, info = self.env.step(carried_out)
         info["action_replaced"] = replaced
         return obs, reward, terminated, truncated, info

@@ -12,7 +12,6 @@ from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
 from sb3_bonn.common import kernels as K
-from sb3_bonn.common.distributions import categorical_log_prob, categorical_log_prob_entropy, sample_categorical
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy, PolicyKernel, RecurrentState, TensorObs
 
 
@@ -24,11 +23,17 @@ class GruPolicy(EpisodicRecurrentPolicy):
     is the environment's observation alone: BONN's ``x`` also carries the previous action (as
     in the authors' code), which R-PG, whose every step observes everything, is not given.
 
+    With a ``Box`` action space the actor is a diagonal Gaussian, its mean ``f_act(h_t)`` and a
+    state-independent ``log_std``, as SB3's ``DiagGaussianDistribution`` (not in the paper; see
+    :meth:`~sb3_bonn.common.policies.EpisodicRecurrentPolicy._make_actor`).
+
     :param observation_space: observation space (``Box``, ``Discrete`` or a flat ``Dict``).
-    :param action_space: a ``Discrete`` action space.
+    :param action_space: a ``Discrete`` action space, or a one-axis ``Box`` with finite bounds.
     :param lr_schedule: learning-rate schedule.
     :param n_repr: size of the linear + relu representation of the observation (0: none).
     :param n_gru: size of the GRU state.
+    :param log_std_init: the Gaussian actor's initial log standard deviation (``Box`` actions;
+        SB3's default, 0).
     :param use_sde: must be False.
     :param features_extractor_class: how the observation is flattened (``CombinedExtractor``
         is used for a ``Dict`` observation when this is left to ``FlattenExtractor``).
@@ -47,6 +52,7 @@ class GruPolicy(EpisodicRecurrentPolicy):
         lr_schedule: Schedule,
         n_repr: int = 16,
         n_gru: int = 16,
+        log_std_init: float = 0.0,
         use_sde: bool = False,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -55,9 +61,9 @@ class GruPolicy(EpisodicRecurrentPolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
         fast: bool = True,
     ) -> None:
-        if not isinstance(action_space, spaces.Discrete):
+        if not isinstance(action_space, (spaces.Discrete, spaces.Box)):
             raise TypeError(
-                f"GruPolicy needs a Discrete action space, got {action_space}: R-PG observes everything, "
+                f"GruPolicy needs a Discrete or a Box action space, got {action_space}: R-PG observes everything, "
                 "so pass the environment without an AcquisitionWrapper"
             )
         if n_repr < 0 or n_gru < 1:
@@ -78,12 +84,13 @@ class GruPolicy(EpisodicRecurrentPolicy):
         )
         self.n_repr = n_repr
         self.n_gru = n_gru
+        self.log_std_init = log_std_init
         self.state_sizes = (n_gru,)
         self.features_extractor = self.make_features_extractor()
         n_features = self.features_extractor.features_dim
         self.repr_net = nn.Sequential(nn.Linear(n_features, n_repr), nn.ReLU()) if n_repr else nn.Identity()
         self.gru = nn.GRU(n_repr or n_features, n_gru)
-        self.action_net = nn.Linear(n_gru, int(action_space.n))
+        self._make_actor(action_space, n_gru, log_std_init)
         self.value_net = nn.Linear(n_gru, 1)
         self._make_optimizer(lr_schedule)
 
@@ -92,6 +99,7 @@ class GruPolicy(EpisodicRecurrentPolicy):
         data.update(
             n_repr=self.n_repr,
             n_gru=self.n_gru,
+            log_std_init=self.log_std_init,
             features_extractor_class=self.features_extractor_class,
             features_extractor_kwargs=self.features_extractor_kwargs,
         )
@@ -111,16 +119,15 @@ class GruPolicy(EpisodicRecurrentPolicy):
         inputs = self.repr_net(self._features(obs, lead_dims=1))
         _, h = self.gru(inputs.unsqueeze(0), state[0].unsqueeze(0))
         h = h.squeeze(0)
-        logits = self.action_net(h)
-        action = sample_categorical(logits, deterministic, None if uniforms is None else uniforms[:, 0])
-        return action.unsqueeze(-1), categorical_log_prob(logits, action), (h,)
+        action, log_prob = self._act(h, deterministic, uniforms)
+        return action, log_prob, (h,)
 
     def evaluate_episodes(self, obs: TensorObs, actions: th.Tensor) -> EpisodeEvaluation:
         # Every step observes, so the whole batch goes through one GRU call; padding comes after
         # an episode's end and cannot reach its earlier steps.
         inputs = self.repr_net(self._features(obs, lead_dims=2))
         hidden, _ = self.gru(inputs)
-        log_prob, entropy = categorical_log_prob_entropy(self.action_net(hidden), actions[..., 0])
+        log_prob, entropy = self._actor_log_prob_entropy(hidden, actions)
         # The critic reads the state without shaping it (see BonnPolicy).
         return EpisodeEvaluation(log_prob, entropy, self.value_net(hidden.detach()).squeeze(-1))
 
@@ -130,19 +137,19 @@ class GruKernel(PolicyKernel):
     :meth:`GruPolicy.step` in numpy on views of the policy's parameters (the fast path's rollout
     step): the observation flattened as SB3's ``FlattenExtractor`` (a ``Dict``'s keys in the
     space's order, as ``CombinedExtractor``), ``relu(W o + b)``, one GRU step, the action drawn
-    from one uniform.
+    by :class:`~sb3_bonn.common.kernels.ActorHead` (one uniform, or two per dimension of a ``Box``).
 
     :param policy: the policy whose layers it reads.
     """
 
     def __init__(self, policy: GruPolicy) -> None:
-        super().__init__(policy.state_sizes, n_draws=1)
+        super().__init__(policy.state_sizes, n_draws=policy.actor_draws)
         space = policy.observation_space
         self.keys = list(space.spaces) if isinstance(space, spaces.Dict) else None
         layer = policy.repr_net[0] if policy.n_repr else None
         self.repr = None if layer is None else (K.as_array(layer.weight), K.as_array(layer.bias))
         self.gru = K.GruCell(policy.gru)
-        self.action = K.as_array(policy.action_net.weight), K.as_array(policy.action_net.bias)
+        self.actor = K.ActorHead(policy.action_net, policy.log_std)
 
     def step(
         self, obs: Any, state: tuple[np.ndarray, ...], uniforms: np.ndarray, deterministic: bool = False
@@ -152,5 +159,5 @@ class GruKernel(PolicyKernel):
         features = np.concatenate([np.reshape(p, (n, -1)) for p in parts], axis=-1).astype(np.float32)
         inputs = features if self.repr is None else np.maximum(K.linear(features, *self.repr), 0.0)
         h, _ = self.gru.forward(self.gru.input_part(inputs), state[0])
-        action, log_p = K.sample_categorical(K.linear(h, *self.action), uniforms[:, 0], deterministic)
-        return action[:, None], log_p.astype(np.float32), (h,)
+        action, log_p = self.actor(h, uniforms, deterministic)
+        return action, log_p.astype(np.float32), (h,)
