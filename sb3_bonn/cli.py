@@ -209,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
                         epilog=TRAIN_EXAMPLES, formatter_class=HelpFormatter)  # fmt: skip
     tr.add_argument("--algo", choices=sorted(ALGOS), required=True,
                     help="bonn: budgeted options; rpg: the paper's R-PG, full observation; recurrent_ppo: sb3-contrib's, "
-                         "a peer on the full observation")  # fmt: skip
+                         "a peer on the full observation; ppo: SB3's, the feed-forward peer")  # fmt: skip
     tr.add_argument("--acquisition-cost", type=float, metavar="LAMBDA",
                     help="lambda, the cost of acquiring y, BONN only (default: the file's, else 0.5)")  # fmt: skip
     tr.add_argument("--target-obs-rate", type=float, metavar="RATE",

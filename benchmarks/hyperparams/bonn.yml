@@ -182,3 +182,30 @@ LunarLander-v3:
     - when: {epsilon: 0.25, acquisition_cost: 5.0}
       cost_delay: 0.25
       cost_warmup: 0.5
+
+# Continuous actions (benchmarks/continuous.py): the Gaussian actor, blind, on a short budget
+# that fits one sweep on the shared machine; not tuned. Pendulum's reward is -16 to 0 a step,
+# LunarLander's tens: advantages standardised, lambda warmed up from 0 over the first half.
+Pendulum-v1:
+  n_timesteps: !!float 5e5
+  policy: 'BonnPolicy'
+  n_envs: 16
+  acquisition_cost: 0.5
+  cost_warmup: 0.5
+  n_episodes: 16
+  learning_rate: 0.005
+  gamma: 0.95
+  normalize_advantage: true
+  policy_kwargs: "dict(n_x=5, n_y=16, n_gru=16, option_model='linear')"
+
+LunarLanderContinuous-v3:
+  n_timesteps: !!float 5e5
+  policy: 'BonnPolicy'
+  n_envs: 8
+  acquisition_cost: 0.5
+  cost_warmup: 0.5
+  n_episodes: 16
+  learning_rate: 0.005
+  gamma: 0.99
+  normalize_advantage: true
+  policy_kwargs: "dict(n_x=5, n_y=32, n_gru=32, option_model='linear')"

@@ -62,3 +62,25 @@ LunarLander-v3:
   gamma: 0.99
   baseline: 'moving_average'
   policy_kwargs: "dict(n_repr=64, n_gru=64)"
+
+# Continuous actions (benchmarks/continuous.py): the Gaussian actor on a short budget that fits
+# one sweep on the shared machine; not tuned (the settings of BONN's entries).
+Pendulum-v1:
+  n_timesteps: !!float 5e5
+  policy: 'GruPolicy'
+  n_envs: 16
+  n_episodes: 16
+  learning_rate: 0.005
+  gamma: 0.95
+  normalize_advantage: true
+  policy_kwargs: "dict(n_repr=16, n_gru=16)"
+
+LunarLanderContinuous-v3:
+  n_timesteps: !!float 5e5
+  policy: 'GruPolicy'
+  n_envs: 8
+  n_episodes: 16
+  learning_rate: 0.005
+  gamma: 0.99
+  normalize_advantage: true
+  policy_kwargs: "dict(n_repr=32, n_gru=32)"

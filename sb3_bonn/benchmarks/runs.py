@@ -33,7 +33,7 @@ class RunSpec:
     One training run of a sweep.
 
     :param env: environment id.
-    :param algo: ``"bonn"``, ``"rpg"`` or ``"recurrent_ppo"``.
+    :param algo: ``"bonn"``, ``"rpg"``, ``"recurrent_ppo"`` or ``"ppo"``.
     :param seed: the seed.
     :param acquisition_cost: lambda (BONN).
     :param epsilon: action noise.

@@ -17,6 +17,7 @@ from typing import Any
 import torch as th
 import yaml
 from sb3_contrib import RecurrentPPO
+from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback
@@ -26,9 +27,10 @@ from sb3_bonn.common.episodic import EpisodicPolicyGradient
 from sb3_bonn.common.vec_env import EnvMaker, vectorize
 from sb3_bonn.rpg import RPG
 
-# RecurrentPPO is the peer a user would pick instead: an LSTM policy on the full observation.
-ALGOS: dict[str, type[BaseAlgorithm]] = {"bonn": BONN, "rpg": RPG, "recurrent_ppo": RecurrentPPO}
-DEFAULT_POLICY = {"bonn": "BonnPolicy", "rpg": "GruPolicy", "recurrent_ppo": "MlpLstmPolicy"}
+# RecurrentPPO is the peer a user would pick instead: an LSTM policy on the full observation;
+# PPO, the feed-forward one, is the peer of the continuous-action benchmark.
+ALGOS: dict[str, type[BaseAlgorithm]] = {"bonn": BONN, "rpg": RPG, "recurrent_ppo": RecurrentPPO, "ppo": PPO}
+DEFAULT_POLICY = {"bonn": "BonnPolicy", "rpg": "GruPolicy", "recurrent_ppo": "MlpLstmPolicy", "ppo": "MlpPolicy"}
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "benchmarks" / "hyperparams"
 DEFAULT_TIMESTEPS = 1_000_000
 SCHEDULED = ("learning_rate", "clip_range")  # the keys rl-zoo3 lets decay with 'lin_<value>'
@@ -82,7 +84,7 @@ def read_entry(algo: str, env_id: str, path: str | Path | None = None) -> dict[s
     """
     The entry of ``env_id`` in the hyperparameter file of ``algo``, as the file writes it.
 
-    :param algo: ``"bonn"``, ``"rpg"`` or ``"recurrent_ppo"``.
+    :param algo: ``"bonn"``, ``"rpg"``, ``"recurrent_ppo"`` or ``"ppo"``.
     :param env_id: the environment id.
     :param path: a YAML file, or a folder holding ``<algo>.yml`` (default: ``benchmarks/hyperparams``).
     :return: the entry; empty, with a warning, when there is no file or no entry for the environment.
@@ -273,7 +275,7 @@ def build(
     Build a model from the YAML hyperparameters and the given overrides, untrained: every
     argument is checked here, before any training.
 
-    :param algo: ``"bonn"``, ``"rpg"`` or ``"recurrent_ppo"``.
+    :param algo: ``"bonn"``, ``"rpg"``, ``"recurrent_ppo"`` or ``"ppo"``.
     :param env_id: the environment id.
     :param timesteps: training steps (default: the file's ``n_timesteps``).
     :param seed: the seed.
@@ -328,7 +330,7 @@ def train(
     """
     Build a model with :func:`build` and train it for the steps that :func:`build` returns.
 
-    :param algo: ``"bonn"``, ``"rpg"`` or ``"recurrent_ppo"``.
+    :param algo: ``"bonn"``, ``"rpg"``, ``"recurrent_ppo"`` or ``"ppo"``.
     :param env_id: the environment id.
     :param progress_bar: show a progress bar.
     :param callback: SB3 callback(s) for ``learn``.
@@ -343,7 +345,7 @@ def train(
 
 def load_model(path: str | Path) -> BaseAlgorithm:
     """
-    Load a saved BONN, RPG or RecurrentPPO, whichever the file holds.
+    Load a saved BONN, RPG, RecurrentPPO or PPO, whichever the file holds.
 
     :param path: a model saved by ``save``.
     """
