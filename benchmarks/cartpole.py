@@ -18,7 +18,7 @@ from pathlib import Path
 from sb3_bonn.benchmarks.runs import RunSpec, group, read_results
 from sb3_bonn.benchmarks.sweep import run_sweep
 from sb3_bonn.benchmarks.table1 import table1_report
-from sb3_bonn.cli import count, step_count
+from sb3_bonn.cli import add_script_sweep_flags
 from sb3_bonn.common.output import write_text
 
 RESULTS = Path(__file__).parent / "results"
@@ -29,11 +29,7 @@ TARGETS = {("rpg", ""): (195.0, None), ("bonn", "0.5"): (195.0, 0.10)}
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=count(1), default=5)
-    parser.add_argument("--workers", type=count(1), default=2, help="CPUs of the local Ray")
-    parser.add_argument("--address", help="a running Ray cluster's HOST:PORT (default: RAY_ADDRESS, else a local Ray)")
-    parser.add_argument("--timesteps", type=step_count, help="override the hyperparameter files' n_timesteps")
-    parser.add_argument("--out", default=str(RESULTS / "cartpole"), help="prefix of the .csv and .md written")
+    add_script_sweep_flags(parser, seeds=5, out=str(RESULTS / "cartpole"))
     args = parser.parse_args()
 
     specs = [

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from sb3_bonn.benchmarks.runs import EVAL_EPISODES, RunSpec, group, mean_std, read_results
 from sb3_bonn.benchmarks.sweep import run_sweep
-from sb3_bonn.cli import count, step_count
+from sb3_bonn.cli import add_script_sweep_flags
 from sb3_bonn.common.output import write_text
 
 RESULTS = Path(__file__).parent / "results"
@@ -83,11 +83,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", choices=list(ENVS), default=list(ENVS))
     parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
-    parser.add_argument("--seeds", type=count(1), default=1)
-    parser.add_argument("--workers", type=count(1), default=2, help="CPUs of the local Ray")
-    parser.add_argument("--address", help="a running Ray cluster's HOST:PORT (default: RAY_ADDRESS, else a local Ray)")
-    parser.add_argument("--timesteps", type=step_count, help="override the hyperparameter files' n_timesteps")
-    parser.add_argument("--out", default=str(RESULTS / "continuous"), help="prefix of the .csv and .md written")
+    add_script_sweep_flags(parser, seeds=1, out=str(RESULTS / "continuous"))
     args = parser.parse_args()
 
     specs = specs_of(args.envs, args.algos, args.seeds, args.timesteps)

@@ -121,6 +121,22 @@ def _add_env_flags(parser: argparse.ArgumentParser, trained: bool = False) -> No
                         help=f"probability that an action is replaced by a random one{same} (default: 0)")  # fmt: skip
 
 
+def add_script_sweep_flags(parser: argparse.ArgumentParser, seeds: int, out: str) -> None:
+    """
+    The flags of a benchmark script's sweep (``benchmarks/cartpole.py``, ``benchmarks/continuous.py``):
+    ``--seeds``, ``--workers``, ``--address``, ``--timesteps`` and ``--out``.
+
+    :param parser: the script's parser.
+    :param seeds: the default number of seeds.
+    :param out: the default prefix of the results written.
+    """
+    parser.add_argument("--seeds", type=count(1), default=seeds)
+    parser.add_argument("--workers", type=count(1), default=2, help="CPUs of the local Ray")
+    parser.add_argument("--address", help="a running Ray cluster's HOST:PORT (default: RAY_ADDRESS, else a local Ray)")
+    parser.add_argument("--timesteps", type=step_count, help="override the hyperparameter files' n_timesteps")
+    parser.add_argument("--out", default=out, help="prefix of the .csv and .md written")
+
+
 def add_settings_flag(parser: argparse.ArgumentParser) -> None:
     """
     The ``--set NAME=VALUE ...`` flag (:func:`parse_setting`), of ``train`` and of the tuning script.

@@ -9,6 +9,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
+from test_fast_path import assert_same_update, collect
 
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, ActionNoiseWrapper, evaluate
 from sb3_bonn.common.distributions import gaussian_log_prob_entropy
@@ -186,13 +187,6 @@ def config_of(algo: str, name: str) -> dict:
     return BONN_CONFIGS[name] if algo == "bonn" else {}
 
 
-def collect(model: BONN | RPG, n_episodes: int = 8):
-    model.n_episodes = n_episodes
-    model._setup_learn(10, None)
-    model.collect_rollouts(model.env, model._init_callback(None), model.rollout_buffer, n_episodes)
-    return model.rollout_buffer.get()
-
-
 @pytest.mark.parametrize(("algo", "name"), CONFIGS)
 def test_the_kernel_step_is_the_torch_step_for_the_same_draws(algo: str, name: str) -> None:
     model = model_of(algo, config_of(algo, name))
@@ -261,23 +255,8 @@ def _index_entropy(ev: Any, policy: Any, batch: Any) -> th.Tensor:
 @pytest.mark.parametrize(("algo", "name"), CONFIGS)
 def test_the_fast_update_has_the_reference_values_and_gradients(algo: str, name: str) -> None:
     fast, reference = model_of(algo, config_of(algo, name), True), model_of(algo, config_of(algo, name), False)
-    reference.policy.load_state_dict(fast.policy.state_dict())
-    batch = collect(fast)
-    weights = th.randn(3, *batch.mask.shape, generator=th.Generator().manual_seed(1))
-    grads, values = [], []
-    for model in (fast, reference):
-        model.policy.zero_grad()
-        ev = model.policy.evaluate_episodes(batch.observations, batch.actions)
-        mask = batch.mask.float()
-        ((ev.log_prob * weights[0] + ev.entropy * weights[1] + ev.values * weights[2]) * mask).sum().backward()
-        values.append([t.detach() * mask for t in (ev.log_prob, ev.entropy, ev.values)])
-        grads.append({n: p.grad.clone() for n, p in model.policy.named_parameters() if p.grad is not None})
-    for v_fast, v_ref in zip(*values, strict=True):
-        th.testing.assert_close(v_fast, v_ref, rtol=1e-5, atol=1e-5)
-    assert "log_std" in grads[0]
-    assert grads[0].keys() == grads[1].keys()
-    for key in grads[0]:
-        th.testing.assert_close(grads[0][key], grads[1][key], rtol=1e-4, atol=1e-5, msg=key)
+    grads = assert_same_update(fast, reference, collect(fast))
+    assert grads["log_std"].abs().sum() > 0
 
 
 def test_the_periodic_gate_acquires_on_its_schedule_with_box_actions() -> None:

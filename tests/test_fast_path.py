@@ -60,9 +60,19 @@ def test_the_kernel_step_is_the_torch_step_for_the_same_draws(config: str) -> No
 @pytest.mark.parametrize("config", BONN_CONFIGS)
 def test_the_fast_update_has_the_reference_values_and_gradients(config: str) -> None:
     fast, reference = bonn(BONN_CONFIGS[config], True), bonn(BONN_CONFIGS[config], False)
-    reference.policy.load_state_dict(fast.policy.state_dict())
     batch = collect(fast)
     assert batch.actions[..., 0].float().mean() > 0  # acquisitions in the batch
+    assert_same_update(fast, reference, batch)
+
+
+def assert_same_update(fast, reference, batch) -> dict[str, th.Tensor]:
+    """
+    The fast path's log-probabilities, entropies, values and gradients on ``batch`` are the torch
+    reference's, for the same parameters (the reference's are set to the fast model's).
+
+    :return: the gradients, by parameter name.
+    """
+    reference.policy.load_state_dict(fast.policy.state_dict())
     weights = th.randn(3, *batch.mask.shape, generator=th.Generator().manual_seed(1))
     grads, values = [], []
     for model in (fast, reference):
@@ -78,6 +88,7 @@ def test_the_fast_update_has_the_reference_values_and_gradients(config: str) -> 
     assert grads[0].keys() == grads[1].keys()
     for name in grads[0]:
         th.testing.assert_close(grads[0][name], grads[1][name], rtol=1e-4, atol=1e-5, msg=name)
+    return grads[0]
 
 
 @pytest.mark.parametrize("config", BONN_CONFIGS)
