@@ -7,6 +7,7 @@ beside them. Each run is a Ray Tune trial of one CPU and one torch thread, on a 
 from Ray's state, training only the runs not finished.
 
     python benchmarks/cartpole.py --seeds 5 --workers 2
+    python benchmarks/cartpole.py --seeds 1 --bonn-timesteps 6000000   # make demo
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 from sb3_bonn.benchmarks.runs import RunSpec, group, read_results
 from sb3_bonn.benchmarks.sweep import run_sweep
 from sb3_bonn.benchmarks.table1 import table1_report
-from sb3_bonn.cli import add_script_sweep_flags
+from sb3_bonn.cli import add_script_sweep_flags, step_count
 from sb3_bonn.common.output import write_text
 
 RESULTS = Path(__file__).parent / "results"
@@ -30,10 +31,17 @@ TARGETS = {("rpg", ""): (195.0, None), ("bonn", "0.5"): (195.0, 0.10)}
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_script_sweep_flags(parser, seeds=5, out=str(RESULTS / "cartpole"))
+    parser.add_argument("--bonn-timesteps", type=step_count, help="override BONN's n_timesteps only (make demo's shorter run)")
     args = parser.parse_args()
 
     specs = [
-        RunSpec(ENV_ID, algo, seed, acquisition_cost=float(cost) if cost else None, timesteps=args.timesteps)
+        RunSpec(
+            ENV_ID,
+            algo,
+            seed,
+            acquisition_cost=float(cost) if cost else None,
+            timesteps=args.bonn_timesteps if algo == "bonn" and args.bonn_timesteps else args.timesteps,
+        )
         for seed in range(args.seeds)
         for algo, cost in TARGETS
     ]

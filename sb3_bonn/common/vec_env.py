@@ -16,7 +16,7 @@ from __future__ import annotations
 import importlib
 import inspect
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -94,8 +94,8 @@ class GymnasiumVecEnv(VecEnv):
                 self.reset_infos[i] = step_infos[i]
                 step_infos[i] = finals[i]
                 step_infos[i]["terminal_observation"] = infos["final_obs"][i]
-        for i, info in enumerate(step_infos):
-            info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        for info, cut in zip(step_infos, (np.asarray(truncated) & ~np.asarray(terminated)).tolist(), strict=True):
+            info["TimeLimit.truncated"] = cut
         return obs, np.asarray(rewards, dtype=np.float32), dones, step_infos
 
     def _check_obs(self, obs: Any, where: str) -> None:
@@ -193,6 +193,8 @@ class AcquisitionVecEnv(VecEnvWrapper):
         self._taken = self.joint.blank(self.num_envs)  # the previous-action part of x after this step
         self._sigma = np.zeros(self.num_envs, dtype=np.int64)
         self._used = np.zeros(self.num_envs, dtype=np.int64)
+        # The last step's task rewards (also each info's "task_reward"), for the collection to read at once.
+        self.task_rewards = np.zeros(self.num_envs, dtype=np.float64)
 
     def reset(self) -> VecEnvObs:
         obs = self.venv.reset()
@@ -227,6 +229,7 @@ class AcquisitionVecEnv(VecEnvWrapper):
         for info, reward, sigma in zip(infos, rewards.tolist(), self._sigma.tolist(), strict=True):
             info["task_reward"] = reward
             info["acquired"] = sigma
+        self.task_rewards = np.asarray(rewards, dtype=np.float64)
         self._prev_action = np.where(dones[:, None], 0.0, taken).astype(np.float32)
         self._used = np.where(dones, 0, self._used)
         budgeted = (rewards.astype(np.float64) - self.acquisition_cost * self._sigma).astype(np.float32)
@@ -294,9 +297,23 @@ class _StepInfos(list):  # type: ignore[type-arg]
         return [dict(info) for info in self]
 
 
+class _Held(gym.Wrapper[Any, Any, Any, Any]):
+    """A paused copy of :class:`EpisodeVecEnv`: its steps change nothing and return the observation it was paused at."""
+
+    def __init__(self, env: gym.Env, obs: Any) -> None:
+        super().__init__(env)
+        self.held_obs = obs
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        return self.held_obs, 0.0, False, False, {}
+
+
 class EpisodeVecEnv(DummyVecEnv):
     """
-    SB3's ``DummyVecEnv``, returning each step's infos as copies of the dicts (:class:`_StepInfos`).
+    SB3's ``DummyVecEnv`` for a collection of whole episodes: each step's infos are copies of the
+    dicts (:class:`_StepInfos`), integer actions reach the environments as Python ints (a
+    ``Discrete`` space checks those at a fraction of a numpy scalar's cost), and copies can be
+    paused until the next reset (:meth:`pause`).
 
     :param env_fns: functions that make the environments.
     """
@@ -304,6 +321,46 @@ class EpisodeVecEnv(DummyVecEnv):
     def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
         super().__init__(env_fns)
         self.buf_infos = _StepInfos(self.buf_infos)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        self.actions = actions.tolist() if actions.ndim == 1 and actions.dtype.kind in "iu" else actions
+
+    def pause(self, indices: Sequence[int]) -> int:
+        """
+        Stop stepping these copies until the next :meth:`reset`: a collection that needs no more
+        episodes from a copy does not pay for its steps. A paused copy's step returns the
+        observation it was paused at, a reward of 0, no end and no info, without calling the
+        environment.
+
+        :param indices: the copies.
+        :return: the copies still stepped.
+        """
+        for i in indices:
+            if not isinstance(self.envs[i], _Held):
+                obs = {k: self.buf_obs[k][i].copy() for k in self.keys}
+                self.envs[i] = _Held(self.envs[i], obs[None] if self.keys == [None] else obs)
+        return sum(not isinstance(env, _Held) for env in self.envs)
+
+    def resume(self) -> None:
+        """Step every copy again (a paused copy goes on from the observation it was paused at)."""
+        self.envs = [env.env if isinstance(env, _Held) else env for env in self.envs]
+
+    def reset(self) -> VecEnvObs:
+        self.resume()
+        return super().reset()
+
+
+def pausable(env: VecEnv) -> EpisodeVecEnv | None:
+    """
+    The :class:`EpisodeVecEnv` whose copies a collection may pause: ``env`` itself, or the one
+    right under an :class:`AcquisitionVecEnv`. ``None`` for any other stack, whose wrappers
+    (observation normalisers, frame stacks) would read a paused copy's held observations as new.
+
+    :param env: the training environment.
+    """
+    inner = env.venv if isinstance(env, AcquisitionVecEnv) else env
+    return inner if isinstance(inner, EpisodeVecEnv) else None
 
 
 def env_copies(env: EnvSource, n_envs: int) -> int:
