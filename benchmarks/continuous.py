@@ -11,16 +11,28 @@ Each run is a Ray Tune trial of one CPU and one torch thread; a stopped sweep st
 trains only the runs not finished, and the ones in the results file are not trained again.
 
     python benchmarks/continuous.py --seeds 1 --workers 2
+    python benchmarks/continuous.py --local --workers 6 --timesteps 20000   # no Ray
     python benchmarks/continuous.py --envs Pendulum-v1 --algos bonn rpg --timesteps 200000
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from sb3_bonn.benchmarks.runs import EVAL_EPISODES, RunSpec, group, mean_std, read_results
+from sb3_bonn.benchmarks.runs import (
+    EVAL_EPISODES,
+    RunSpec,
+    append_row,
+    execute,
+    group,
+    mean_std,
+    read_results,
+    with_settings,
+)
 from sb3_bonn.benchmarks.sweep import run_sweep
 from sb3_bonn.cli import add_script_sweep_flags
 from sb3_bonn.common.output import write_text
@@ -79,18 +91,43 @@ def report(rows: list[dict[str, str]], wall_s: float, ran: int) -> str:
     return "\n".join(lines)
 
 
+def run_local(specs: list[RunSpec], results: Path, workers: int) -> list[dict[str, str]]:
+    """
+    The runs not yet in ``results`` in a pool of ``workers`` processes on this machine, without
+    Ray (for a machine too busy for Ray's processes to start in time), each row appended as its
+    run ends; the same runs, training and evaluation as the sweep's (:func:`~sb3_bonn.benchmarks.runs.execute`).
+
+    :param specs: the runs.
+    :param results: the CSV file of finished runs.
+    :param workers: the processes.
+    :return: the rows of every spec.
+    """
+    specs = [with_settings(s) for s in specs]
+    done = {r["key"] for r in read_results(results)}
+    todo = [s for s in specs if s.key not in done]
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for future in as_completed([pool.submit(execute, spec) for spec in todo]):
+            append_row(results, future.result())
+    keys = {s.key for s in specs}
+    return [r for r in read_results(results) if r["key"] in keys]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", choices=list(ENVS), default=list(ENVS))
     parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
     add_script_sweep_flags(parser, seeds=1, out=str(RESULTS / "continuous"))
+    parser.add_argument("--local", action="store_true", help="a pool of --workers processes here instead of Ray")
     args = parser.parse_args()
 
     specs = specs_of(args.envs, args.algos, args.seeds, args.timesteps)
     out = Path(args.out)
     before = len(read_results(out.with_suffix(".csv")))
     start = time.perf_counter()
-    rows = run_sweep(specs, out.with_suffix(".csv"), workers=args.workers, address=args.address)
+    if args.local:
+        rows = run_local(specs, out.with_suffix(".csv"), args.workers)
+    else:
+        rows = run_sweep(specs, out.with_suffix(".csv"), workers=args.workers, address=args.address)
     ran = len(read_results(out.with_suffix(".csv"))) - before
     table = report(rows, time.perf_counter() - start, ran)
     write_text(out.with_suffix(".md"), table + "\n")
