@@ -19,7 +19,7 @@ from pathlib import Path
 from sb3_bonn.benchmarks.runs import RunSpec, group, read_results
 from sb3_bonn.benchmarks.sweep import run_sweep
 from sb3_bonn.benchmarks.table1 import table1_report
-from sb3_bonn.cli import count, step_count
+from sb3_bonn.cli import add_script_sweep_flags, step_count
 from sb3_bonn.common.output import write_text
 
 RESULTS = Path(__file__).parent / "results"
@@ -30,12 +30,8 @@ TARGETS = {("rpg", ""): (195.0, None), ("bonn", "0.5"): (195.0, 0.10)}
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=count(1), default=5)
-    parser.add_argument("--workers", type=count(1), default=2, help="CPUs of the local Ray")
-    parser.add_argument("--address", help="a running Ray cluster's HOST:PORT (default: RAY_ADDRESS, else a local Ray)")
-    parser.add_argument("--timesteps", type=step_count, help="override the hyperparameter files' n_timesteps")
+    add_script_sweep_flags(parser, seeds=5, out=str(RESULTS / "cartpole"))
     parser.add_argument("--bonn-timesteps", type=step_count, help="override BONN's n_timesteps only (make demo's shorter run)")
-    parser.add_argument("--out", default=str(RESULTS / "cartpole"), help="prefix of the .csv and .md written")
     args = parser.parse_args()
 
     specs = [

@@ -24,6 +24,7 @@ from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns,
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
 from sb3_bonn.common.vec_env import AcquisitionVecEnv, EnvSource, env_copies, pausable, vec_high_level, vectorize
+from sb3_bonn.common.wrappers import check_action_space
 
 Baseline = Literal["moving_average", "value", "none"]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")
@@ -280,7 +281,7 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
             seed=seed,
             device=device,
             _init_setup_model=False,
-            supported_action_spaces=(spaces.Discrete, spaces.MultiDiscrete),
+            supported_action_spaces=(spaces.Discrete, spaces.MultiDiscrete, spaces.Box),
         )
         self.n_episodes = n_episodes
         self.baseline = baseline
@@ -313,9 +314,11 @@ class EpisodicPolicyGradient(OnPolicyAlgorithm):
         """
         batched = getattr(self, "batched", True) if batched is None else batched
         verbose = getattr(self, "verbose", 0)
+        vec_env = self._wrap_vec_env(vectorize(env, n_envs, seed, verbose, batched))
+        check_action_space(vec_env.action_space, type(self).__name__)  # before SB3's bare assertion
         # SB3's own wrapping last (it sees the acquisition step's image y), so that training and
         # evaluation environments are the same kind.
-        vec_env = BaseAlgorithm._wrap_env(self._wrap_vec_env(vectorize(env, n_envs, seed, verbose, batched)), verbose)
+        vec_env = BaseAlgorithm._wrap_env(vec_env, verbose)
         monitored = [i for i, wrapped in enumerate(vec_env.env_is_wrapped(Monitor)) if wrapped]
         if monitored and not all(vec_env.get_attr("allow_early_resets", monitored)):
             # Refused now rather than at the second update: every collection resets all the

@@ -33,6 +33,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 from sb3_bonn.common.wrappers import (
     ActionNoiseWrapper,
     HighLevelSupply,
+    JointAction,
     LowLevel,
     ObservationSplit,
     as_low_level,
@@ -214,8 +215,9 @@ class AcquisitionVecEnv(VecEnvWrapper):
     """
     :class:`~sb3_bonn.AcquisitionWrapper` for a whole ``VecEnv``, in one call per step (Section 4
     of the paper): observations ``{"x", "y"}`` cut as the wrapper cuts them, ``x`` ending with the
-    one-hot of the previous action (zeros at an episode's start), the joint action
-    ``(sigma, a)`` in ``MultiDiscrete([2, n])``, the reward ``r - acquisition_cost * sigma`` and
+    previous action (zeros at an episode's start), the joint action ``(sigma, a)`` in
+    ``MultiDiscrete([2, n])`` or, for a ``Box`` action space, the ``Box`` of
+    :class:`~sb3_bonn.common.wrappers.JointAction`, the reward ``r - acquisition_cost * sigma`` and
     ``info["task_reward"]``, ``info["acquired"]``. The environments' own ``Monitor`` or a
     ``VecMonitor`` under it records the task's reward.
 
@@ -224,7 +226,7 @@ class AcquisitionVecEnv(VecEnvWrapper):
     :class:`~sb3_bonn.common.wrappers.LazyObservation` handed out; nothing may stand between
     this wrapper and the policy that rebuilds the observation (it must be the outermost ``VecEnv``).
 
-    :param venv: the environments, with a ``Discrete`` action space.
+    :param venv: the environments, with a ``Discrete`` or a bounded one-axis ``Box`` action space.
     :param acquisition_cost: lambda, the price of one acquisition.
     :param low_level: what goes to ``x``; ``None`` is the blind setting.
     :param max_acquisitions: a hard budget of acquisitions per episode, as the wrapper's.
@@ -241,28 +243,21 @@ class AcquisitionVecEnv(VecEnvWrapper):
         max_acquisitions: int | None = None,
         exclude: Sequence[str] | None = None,
     ) -> None:
-        if not isinstance(venv.action_space, spaces.Discrete):
-            raise TypeError(
-                f"AcquisitionVecEnv needs a Discrete action space, got {venv.action_space}: "
-                "the acquisition decision is joined to a discrete action"
-            )
+        self.joint = JointAction(venv.action_space, "AcquisitionVecEnv")
         self.acquisition_cost = check_cost(acquisition_cost)
         self.low_level = as_low_level(low_level)
-        self.n_actions = int(venv.action_space.n)
-        self._action_start = int(venv.action_space.start)
         lazy = vec_high_level(venv)
         self.split = ObservationSplit(
-            venv.observation_space, self.low_level, self.n_actions, max_acquisitions, exclude=exclude,
+            venv.observation_space, self.low_level, self.joint, max_acquisitions, exclude=exclude,
             high_level_space=None if lazy is None else lazy[0],
         )  # fmt: skip
         self.exclude = None if exclude is None else list(exclude)
         self._supply = None if lazy is None else HighLevelSupply(self.split, *lazy[1:], venv.num_envs, batched=True)
         self.max_acquisitions = self.split.max_acquisitions
-        super().__init__(venv, self.split.observation_space, spaces.MultiDiscrete([2, self.n_actions]))
-        self._eye = np.eye(self.n_actions, dtype=np.float32)
-        self._prev_action = np.zeros((self.num_envs, self.n_actions), dtype=np.float32)
+        super().__init__(venv, self.split.observation_space, self.joint.space)
+        self._prev_action = self.joint.blank(self.num_envs)
+        self._taken = self.joint.blank(self.num_envs)  # the previous-action part of x after this step
         self._sigma = np.zeros(self.num_envs, dtype=np.int64)
-        self._a = np.zeros(self.num_envs, dtype=np.int64)
         self._used = np.zeros(self.num_envs, dtype=np.int64)
         # The last step's task rewards (also each info's "task_reward"), for the collection to read at once.
         self.task_rewards = np.zeros(self.num_envs, dtype=np.float64)
@@ -281,25 +276,20 @@ class AcquisitionVecEnv(VecEnvWrapper):
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
-        if actions.shape != (self.num_envs, 2) or actions.dtype.kind not in "iu":
-            raise ValueError(
-                f"the actions must be (sigma, a) integer pairs of shape ({self.num_envs}, 2), got {actions.shape}"
-            )
-        sigma, a = actions[:, 0], actions[:, 1]
-        if ((sigma != 0) & (sigma != 1)).any() or (a < 0).any() or (a >= self.n_actions).any():
-            # Caught here: a sigma of 2 would charge twice, of -1 pay the agent, a negative a wrap around.
-            raise ValueError(f"the actions must be (sigma, a) in MultiDiscrete([2, {self.n_actions}]), got {actions.tolist()}")
+        if actions.shape[:1] != (self.num_envs,):
+            raise ValueError(f"the actions must be one (sigma, a) per environment, {self.num_envs}; got shape {actions.shape}")
+        sigma, env_actions, self._taken = self.joint.split(actions)
         self.split.check_acquisitions(sigma, self._used)
         if self._supply is not None:
             self._supply.check_step(sigma)
-        self._sigma, self._a = sigma.astype(np.int64), a.astype(np.int64)
+        self._sigma = sigma
         self._used = self._used + self._sigma
-        self.venv.step_async(self._a + self._action_start)
+        self.venv.step_async(env_actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
         self.reset_infos = self.venv.reset_infos
-        taken = self._eye[self._a]
+        taken = self._taken
         ended = [i for i in np.flatnonzero(dones) if infos[i].get("terminal_observation") is not None]
         if ended:
             # The last observation of an episode followed this step's action, as the wrapper's would;
