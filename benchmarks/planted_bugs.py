@@ -49,6 +49,7 @@ NOISE_Y = ("tests/test_invariants.py", "-k", "no_output_and_no_gradient and gru-
 CRITIC = ("tests/test_update.py", "-k", "advantage_is_detached and bonn-gru-fast")
 CLIPPED = ("tests/test_update.py", "-k", "clipped_apart and bonn-gru-fast")
 RPG_LEARNING = ("tests/test_learning.py::test_rpg_learns_the_discounted_choice_through_a_large_offset",)
+BASELINE_ORDER = ("tests/test_update.py", "-k", "read_before")
 BONN_LEARNING = ("tests/test_learning.py::test_bonn_learns_when_to_look_and_beats_the_controls_at_its_own_rate",)
 ROOMS = ("tests/test_envs.py", "-k", "rooms_walls_and_doors or rooms_doors_land")
 MAZE_LIMIT = ("tests/test_envs.py", "tests/test_batched_envs.py", "-k", "maze_time_limit or Maze")
@@ -144,7 +145,7 @@ PLANTS = [
         "            self.moving_average.update(returns, mask)\n",
         "            self.moving_average.update(returns, mask)\n"
         "            base = self.moving_average(returns.shape[0])[:, None]\n",
-        RPG_LEARNING,
+        BASELINE_ORDER,
     ),
     Plant(
         "no-baseline",

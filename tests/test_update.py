@@ -325,3 +325,17 @@ def test_the_moving_average_by_hand_at_its_edges() -> None:
     np.testing.assert_array_equal(baseline.seen, [True, True, True])
     baseline.update(np.zeros((4, 1)), np.ones((4, 1), dtype=bool))
     assert baseline.values.shape == (4,)  # grown to the longest horizon, no further
+
+
+def test_the_moving_average_is_read_before_the_batch_updates_it() -> None:
+    # An episode's own return must not be in its baseline: the first batch's advantages are its
+    # returns less the empty average (0), the second's less the first batch's step means (a step's
+    # first observation sets its average).
+    model = RPG("GruPolicy", "CartPole-v1", n_episodes=2, seed=0)
+    returns = np.array([[3.0, 1.0], [2.0, 0.0]])
+    mask = np.array([[True, True], [True, False]])
+    first = model._advantages(returns, mask, th.zeros(2, 2)).numpy()
+    np.testing.assert_allclose(first[mask], returns[mask])
+    second = model._advantages(returns, mask, th.zeros(2, 2)).numpy()
+    base = np.array([(3.0 + 1.0) / 2, 2.0])  # step 0: both episodes; step 1: the one that reached it
+    np.testing.assert_allclose(second[mask], (returns - base[:, None])[mask])
