@@ -241,7 +241,10 @@ PLANTS = [
 
 
 def make_copy(where: Path) -> None:
-    """The package, its environments (under ``sb3_bonn_envs``), the tests and settings, in ``where``."""
+    """The package, its environments (under ``sb3_bonn_envs``), the tests and settings, in ``where``.
+
+    :param where: the copy's folder.
+    """
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     for source, target in COPIED.items():
         shutil.copytree(ROOT / source, where / target, ignore=ignore)
@@ -250,7 +253,11 @@ def make_copy(where: Path) -> None:
 
 
 def check_old(plant: Plant, where: Path) -> str:
-    """The text of the plant's file in the copy; an ``old`` found other than once is an error."""
+    """The text of the plant's file in the copy; an ``old`` found other than once is an error.
+
+    :param plant: the plant.
+    :param where: the copy's folder.
+    """
     text = (where / plant.file).read_text()
     count = text.count(plant.old)
     if count != 1:
@@ -259,16 +266,27 @@ def check_old(plant: Plant, where: Path) -> str:
 
 
 def apply(plant: Plant, where: Path) -> None:
-    """Put the plant into the copy."""
+    """Put the plant into the copy.
+
+    :param plant: the plant.
+    :param where: the copy's folder.
+    """
     (where / plant.file).write_text(check_old(plant, where).replace(plant.old, plant.new))
 
 
 def environment(where: Path) -> dict[str, str]:
-    """The copy first on the path, for pytest and for the processes the tests start."""
+    """The copy first on the path, for pytest and for the processes the tests start.
+
+    :param where: the copy's folder.
+    """
     return {**os.environ, "PYTHONPATH": str(where), "PYTHONDONTWRITEBYTECODE": "1"}
 
 
 def check_imports_the_copy(where: Path) -> None:
+    """Stop unless ``sb3_bonn`` and ``sb3_bonn_envs`` are imported from the copy.
+
+    :param where: the copy's folder.
+    """
     code = "import sb3_bonn, sb3_bonn_envs; print(sb3_bonn.__file__); print(sb3_bonn_envs.__file__)"
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=where, env=environment(where), check=True, capture_output=True, text=True
@@ -279,7 +297,11 @@ def check_imports_the_copy(where: Path) -> None:
 
 
 def run_tests(where: Path, tests: tuple[str, ...]) -> tuple[int, list[str], float, str]:
-    """pytest on ``tests`` in the copy: its exit code, the tests that failed, the wall time and the output's tail."""
+    """pytest on ``tests`` in the copy: its exit code, the tests that failed, the wall time and the output's tail.
+
+    :param where: the copy's folder.
+    :param tests: pytest's arguments.
+    """
     start = time.perf_counter()
     out = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider", *tests],
@@ -294,7 +316,10 @@ def run_tests(where: Path, tests: tuple[str, ...]) -> tuple[int, list[str], floa
 
 
 def short(test_id: str) -> str:
-    """``tests/test_x.py::name[param]`` as ``test_x::name[param]``."""
+    """``tests/test_x.py::name[param]`` as ``test_x::name[param]``.
+
+    :param test_id: pytest's id of a test.
+    """
     return test_id.removeprefix("tests/").replace(".py::", "::")
 
 
@@ -368,6 +393,13 @@ def write_table(
     """
     The table of ``rows``; with ``merge``, the rows of the plants not run this time are kept from
     the file, and its earlier runs are listed with this one.
+
+    :param path: the Markdown file written.
+    :param rows: each plant run, the tests that failed, whether it was caught and the wall time.
+    :param total: the run's wall time in seconds.
+    :param argv: the command's arguments, as the table lists the run.
+    :param control: whether the control run on the unchanged copy was made.
+    :param merge: keep the file's rows of plants not run this time.
     """
     runs, kept = [], {}
     if merge and path.exists():
