@@ -125,9 +125,9 @@ def test_a_run_is_expected_to_take_what_its_kind_took_on_this_machine_first(tmp_
     progress = Progress("token", tmp_path / "runs.csv", 6, [{k: str(v) for k, v in r.items()} for r in rows], 2, print)
     assert progress.expected(spec("bonn", 2).key) == 10_000.0  # this machine's, not the 5,050 s of both pooled
     assert progress.expected(spec("rpg", 2).key) == 50.0  # none here: the other machine's
-    # A kind with no finished run anywhere: the mean of every finished run.
-    assert progress.expected(spec("recurrent_ppo", 0).key) == pytest.approx((10_000 + 100 + 50) / 3)
-    assert Progress("token", tmp_path / "runs.csv", 1, [], 2, print).expected(spec("rpg", 0).key) == 0.0
+    # A kind with no finished run anywhere: no estimate (another kind's wall says nothing of it).
+    assert progress.expected(spec("recurrent_ppo", 0).key) is None
+    assert Progress("token", tmp_path / "runs.csv", 1, [], 2, print).expected(spec("rpg", 0).key) is None
 
 
 def test_a_half_written_line_is_not_a_result(tmp_path: Path) -> None:

@@ -145,17 +145,15 @@ class Progress(tune.Callback):
     def __reduce__(self) -> tuple[Callable[[str], Progress], tuple[str]]:
         return _live_progress, (self.token,)
 
-    def expected(self, key: str) -> float:
+    def expected(self, key: str) -> float | None:
         """
-        The expected wall time of the run ``key``: its kind's mean, else every finished run's.
+        The expected wall time of the run ``key``: its kind's mean, ``None`` for a kind with no
+        finished run (another kind's wall says nothing of it: the run's own line gives its time left).
 
         :param key: the run's key.
         """
-        kind = run_kind(key)
-        known = self.walls.get(kind) or self.elsewhere.get(kind)
-        if not known:
-            known = [w for walls in (self.walls, self.elsewhere) for ws in walls.values() for w in ws]
-        return sum(known) / len(known) if known else 0.0
+        known = self.walls.get(run_kind(key)) or self.elsewhere.get(run_kind(key))
+        return sum(known) / len(known) if known else None
 
     def status(self, trials: Sequence[Trial], ended: Trial) -> str:
         """
@@ -167,12 +165,17 @@ class Progress(tune.Callback):
         now = time.perf_counter()
         going = [t for t in trials if t.status == Trial.RUNNING and t is not ended]
         queued = [t for t in trials if t.status == Trial.PENDING and t is not ended]
+        head = f"{len(going)} running, {len(self.failed)} failed; {now - self.start:.0f} s elapsed"
+        expected_going = [self.expected(t.config["key"]) for t in going]
+        expected_queued = [self.expected(t.config["key"]) for t in queued]
+        if None in expected_going or None in expected_queued:
+            return head + ", the time left in the runs' own lines"
         left = time_left(
-            [(self.expected(t.config["key"]), now - self.began.get(t.trial_id, now)) for t in going],
-            [self.expected(t.config["key"]) for t in queued],
+            [(e, now - self.began.get(t.trial_id, now)) for e, t in zip(expected_going, going, strict=True)],
+            expected_queued,  # type: ignore[arg-type]
             self.cpus,
         )
-        return f"{len(going)} running, {len(self.failed)} failed; {now - self.start:.0f} s elapsed, ~{left:.0f} s left"
+        return head + f", ~{left:.0f} s left"
 
     def on_trial_start(self, iteration: int, trials: list[Trial], trial: Trial, **info: Any) -> None:
         self.began[trial.trial_id] = time.perf_counter()
