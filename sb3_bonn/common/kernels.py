@@ -235,39 +235,6 @@ class GruCell:
         return weight, flat.sum(axis=0)
 
 
-class _GruSequence(th.autograd.Function):
-    """A ``GRUCell`` run over a sequence from ``h_{-1} = 0``, forward and backward in numpy: one autograd node."""
-
-    @staticmethod
-    def forward(  # type: ignore[override]
-        ctx: Any, gi: th.Tensor, weight_hh: th.Tensor, bias_hh: th.Tensor, cell: GruCell
-    ) -> th.Tensor:
-        inputs = as_array(gi)
-        length, batch = inputs.shape[:2]
-        h = np.zeros((batch, cell.size), dtype=inputs.dtype)
-        out = np.empty((length, batch, cell.size), dtype=inputs.dtype)
-        caches = []
-        for k in range(length):
-            h, cache = cell.forward(inputs[k], h)
-            out[k] = h
-            caches.append(cache)
-        ctx.caches, ctx.cell = caches, cell
-        return th.from_numpy(out)
-
-    @staticmethod
-    def backward(ctx: Any, grad_h: th.Tensor) -> tuple[Any, ...]:  # type: ignore[override]
-        cell, caches = ctx.cell, ctx.caches
-        g_out = as_array(grad_h)
-        length, batch, size = g_out.shape
-        d_gi = np.empty((length, batch, 3 * size), dtype=g_out.dtype)
-        d_gh = np.empty_like(d_gi)
-        d_h = np.zeros((batch, size), dtype=g_out.dtype)
-        for k in range(length - 1, -1, -1):
-            d_gi[k], d_gh[k], d_h = cell.backward(g_out[k] + d_h, caches[k])
-        d_w, d_b = cell.weight_grads(d_gh, caches)
-        return th.from_numpy(d_gi), th.from_numpy(d_w), th.from_numpy(d_b), None
-
-
 class _Recurrence(th.autograd.Function):
     """
     BONN's actor recurrence over a padded batch (Section 4.1), forward and backward in numpy:
@@ -354,7 +321,11 @@ def option_chain(sigma: th.Tensor, gi_opt: th.Tensor, option_gru: th.nn.GRUCell)
     t_idx, b_idx = th.nonzero(sigma, as_tuple=True)
     k_idx = rank[t_idx, b_idx]
     chain_in = gi_opt.new_zeros((n_chain, batch, gi_opt.shape[-1])).index_put((k_idx, b_idx), gi_opt[t_idx, b_idx])
-    chain = _GruSequence.apply(chain_in, *_hh(option_gru), GruCell(option_gru))
+    # A plain GRU over the chain: the actor's recurrence with no acquisition (its options unused).
+    none = sigma.new_zeros((n_chain, batch))
+    chain = _Recurrence.apply(
+        none, chain_in, *_hh(option_gru), chain_in.new_zeros((n_chain, batch, option_gru.hidden_size)), GruCell(option_gru)
+    )
     return chain[rank.clamp(min=0), th.arange(batch, device=sigma.device)]
 
 
