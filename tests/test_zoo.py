@@ -53,8 +53,10 @@ def test_zoo_train_writes_its_layout_and_enjoy_and_plot_train_read_it(
     main(["zoo", "train", "--algo", "bonn", "--env", "CartPole-v0", "-n", "600", "--eval-freq", "400",
           "--eval-episodes", "3", "--save-freq", "400", "--seed", "0", "-f", str(logs), *TINY])  # fmt: skip
     run = logs / "bonn" / "CartPole-v0_1"
-    assert {"CartPole-v0.zip", "best_model.zip", "evaluations.npz", "0.monitor.csv", "1.monitor.csv",
+    # CartPole's batched form under one VecMonitor: one monitor file for both copies.
+    assert {"CartPole-v0.zip", "best_model.zip", "evaluations.npz", "0.monitor.csv",
             "rl_model_400_steps.zip"} <= {p.name for p in run.iterdir()}  # fmt: skip
+    assert [p.name for p in run.glob("*.monitor.csv")] == ["0.monitor.csv"]
     config = yaml.load((run / "CartPole-v0" / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
     # The file's entry resolved for lambda 0.5, epsilon 0 as sb3-bonn train resolves it: its variants'
     # held rate and budget; the cost in the acquisition step.
@@ -158,7 +160,7 @@ def test_samplers_give_keywords_the_constructors_take_and_the_converter_the_file
     from rl_zoo3.utils import SimpleLinearSchedule
 
     from sb3_bonn.zoo.plugin import register
-    from sb3_bonn.zoo.sampler import convert_params, sample_bonn_params, sample_rpg_params
+    from sb3_bonn.zoo.sampler import convert_params, episode_choices, sample_bonn_params, sample_rpg_params
 
     fixed = {"learning_rate": 0.01, "lr_schedule": "held_half", "n_episodes": 8, "one_minus_gamma": 0.02, "ent_coef": 1e-3,
              "n_x": 10, "n_y": 16, "n_gru": 32, "option_model": "linear", "gate_ent_coef": 0.01, "cost_warmup": 0.6,
@@ -181,6 +183,9 @@ def test_samplers_give_keywords_the_constructors_take_and_the_converter_the_file
     assert isinstance(rpg["learning_rate"], SimpleLinearSchedule)
     register()
     assert rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER["bonn"] is convert_params
+    # No batch smaller than the environments, whose extra copies would step unrecorded.
+    assert (episode_choices(2), episode_choices(128), episode_choices(100)) == (
+        [8, 16, 32, 64, 128, 256], [128, 256], [128, 256])  # fmt: skip
 
 
 def test_optimize_on_two_processes_sharing_one_journal(tmp_path: Path) -> None:
@@ -282,3 +287,30 @@ def test_a_sampled_setting_the_constructor_refuses_is_said_before_the_trial_trai
     assert "trial 0: BONN refuses the sampled hyperparameters {'gamma': " in err
     assert "gamma must be in (0, 1]" in err
     assert learned == []
+
+
+def test_the_zoo_trains_on_the_batched_environments_where_there_are_some(tmp_path: Path) -> None:
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from sb3_bonn.common.vec_env import AcquisitionVecEnv, GymnasiumVecEnv
+
+    def training_env(env_id: str, **kwargs: Any) -> AcquisitionVecEnv:
+        manager = _manager("bonn", env_id, tmp_path, **kwargs)
+        params, _ = manager.read_hyperparameters()
+        _, manager.env_wrapper, _, manager.vec_env_wrapper = manager._preprocess_hyperparams(params)
+        env = manager.create_envs(3, no_log=True)
+        assert isinstance(env, AcquisitionVecEnv)
+        assert env.num_envs == 3
+        return env
+
+    # CartPole's batched form, seeded as make_vec_env seeds its copies: copy 1 starts as a single
+    # CartPole seeded 7 + 1 does.
+    env = training_env("CartPole-v0", seed=7)
+    assert isinstance(env.venv.venv, GymnasiumVecEnv)
+    import gymnasium as gym
+
+    first = env.reset()["y"]
+    assert first[1] == pytest.approx(gym.make("CartPole-v0").reset(seed=8)[0])
+    # A wrapper of single environments (CartPole's action noise) or no batched form keeps the zoo's DummyVecEnv.
+    assert isinstance(training_env("CartPole-v0", hyperparams={"epsilon": 0.25}).venv, DummyVecEnv)
+    assert isinstance(training_env("LunarLander-v3").venv, DummyVecEnv)

@@ -33,13 +33,13 @@ import rl_zoo3.exp_manager
 import rl_zoo3.hyperparams_opt
 import rl_zoo3.utils
 from rl_zoo3.exp_manager import ExperimentManager as ZooExperimentManager
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sb3_bonn.bonn import BONN
 from sb3_bonn.bonn.bonn import DEFAULT_ACQUISITION_COST
 from sb3_bonn.common.episodic import EpisodeTally, obs_fraction
-from sb3_bonn.common.vec_env import EnvMaker
+from sb3_bonn.common.vec_env import EnvMaker, GymnasiumVecEnv
 from sb3_bonn.rpg import RPG
 from sb3_bonn.zoo import (
     DEFAULT_POLICY,
@@ -49,6 +49,7 @@ from sb3_bonn.zoo import (
     read_entry,
 )
 from sb3_bonn.zoo.sampler import convert_params, preprocess_schedules, sample_bonn_params, sample_rpg_params
+from sb3_bonn_envs import make_batched
 
 PROJECT_ALGOS = {"bonn": BONN, "rpg": RPG}
 SETTING_KEYS = ("epsilon", "acquisition_cost", "low_level")
@@ -251,8 +252,47 @@ class ExperimentManager(ZooExperimentManager):
             return super()._preprocess_schedules(hyperparams)
         return preprocess_schedules(hyperparams)
 
+    @property
+    def vec_env_class(self) -> Any:
+        """The zoo's ``VecEnv`` class, or the batched environment :meth:`create_envs` is building (per thread)."""
+        local = getattr(self, "_trial_local", None)
+        return getattr(local, "vec_env_class", None) or self._vec_env_class
+
+    @vec_env_class.setter
+    def vec_env_class(self, value: Any) -> None:
+        self._vec_env_class = value
+
+    def _batched(self, n_envs: int, eval_env: bool, no_log: bool) -> Any:
+        """
+        What ``make_vec_env`` takes as its ``vec_env_cls`` to build the batched form of the
+        environment (``sb3_bonn_envs.make_batched``) in place of a ``DummyVecEnv`` of single
+        ones, as ``sb3-bonn train`` does; ``None`` where the zoo's own ``VecEnv`` stays: another
+        algorithm, an environment with no batched form, an ``env_wrapper`` (it wraps single
+        environments) or ``--vec-env subproc``.
+        """
+        if not self._ours or self.env_wrapper is not None or self._vec_env_class is not DummyVecEnv:
+            return None
+        vector = make_batched(self.env_name.gym_id, n_envs, **(self.eval_env_kwargs if eval_env else self.env_kwargs))
+        if vector is None:
+            return None
+        log_dir = None if eval_env or no_log else self.save_path
+        # One monitor file for all the copies, where the zoo writes one per copy: plot_train and
+        # SB3's load_results read every *.monitor.csv of the folder.
+        filename = None if log_dir is None else str(Path(log_dir) / "0")
+        monitor_kwargs = self.monitor_kwargs
+
+        def batched_vec_env(env_fns: list[Any], **_: Any) -> VecEnv:
+            # The zoo's env_fns (single environments with their Monitor) are never called.
+            return VecMonitor(GymnasiumVecEnv(vector), filename=filename, **monitor_kwargs)
+
+        return batched_vec_env
+
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
-        env = super().create_envs(n_envs, eval_env, no_log)
+        self._trial_local.vec_env_class = self._batched(n_envs, eval_env, no_log)
+        try:
+            env = super().create_envs(n_envs, eval_env, no_log)
+        finally:
+            self._trial_local.vec_env_class = None
         if self._ours and self.optimize_hyperparameters and eval_env:
             env = BudgetedEvaluation(env, self.n_eval_episodes)
             self._trial_local.eval_env = env

@@ -49,11 +49,25 @@ def convert_params(sampled: dict[str, Any]) -> dict[str, Any]:
     return params
 
 
-def _sample_common(trial: optuna.Trial, cls: type[EpisodicPolicyGradient]) -> None:
+EPISODES = (8, 16, 32, 64, 128, 256)
+
+
+def episode_choices(n_envs: int) -> list[int]:
+    """
+    The batch sizes a trial may take: :data:`EPISODES` from ``n_envs`` up. Fewer episodes than
+    environments would leave copies stepping without recording (a batched environment steps
+    every copy), at the trial's expense; a study keeps one ``n_envs``, so one list of choices.
+
+    :param n_envs: the trial's environments.
+    """
+    return [n for n in EPISODES if n >= n_envs] or [n_envs]
+
+
+def _sample_common(trial: optuna.Trial, cls: type[EpisodicPolicyGradient], n_envs: int) -> None:
     """The shared algorithm's hyperparameters (and the fast path's, once the constructor takes them)."""
     trial.suggest_float("learning_rate", 3e-4, 0.1, log=True)
     trial.suggest_categorical("lr_schedule", list(SCHEDULES))
-    trial.suggest_categorical("n_episodes", [8, 16, 32, 64])
+    trial.suggest_categorical("n_episodes", episode_choices(n_envs))
     one_minus_gamma = trial.suggest_float("one_minus_gamma", 1e-3, 0.3, log=True)
     trial.set_user_attr("gamma", 1.0 - one_minus_gamma)
     trial.suggest_float("ent_coef", 1e-5, 0.05, log=True)
@@ -97,11 +111,11 @@ def sample_bonn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additio
 
     :param trial: the Optuna trial.
     :param n_actions: the zoo's action count (for continuous actions; unused).
-    :param n_envs: the zoo's number of environments (unused).
+    :param n_envs: the zoo's number of environments (the batch sizes from it up: :func:`episode_choices`).
     :param additional_args: the zoo's other arguments (unused).
     :return: constructor keywords.
     """
-    _sample_common(trial, BONN)
+    _sample_common(trial, BONN, n_envs)
     for name in ("n_x", "n_y", "n_gru"):
         trial.suggest_categorical(name, [5, 10, 16, 32, 64])
     trial.suggest_categorical("option_model", ["gru", "linear"])
@@ -117,11 +131,11 @@ def sample_rpg_params(trial: optuna.Trial, n_actions: int, n_envs: int, addition
 
     :param trial: the Optuna trial.
     :param n_actions: the zoo's action count (unused).
-    :param n_envs: the zoo's number of environments (unused).
+    :param n_envs: the zoo's number of environments (the batch sizes from it up: :func:`episode_choices`).
     :param additional_args: the zoo's other arguments (unused).
     :return: constructor keywords.
     """
-    _sample_common(trial, RPG)
+    _sample_common(trial, RPG, n_envs)
     trial.suggest_categorical("n_repr", [8, 16, 32, 64])
     trial.suggest_categorical("n_gru", [8, 16, 32, 64])
     return _finish(trial)
