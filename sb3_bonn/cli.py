@@ -109,10 +109,30 @@ def parse_setting(text: str) -> tuple[str, Any]:
         raise argparse.ArgumentTypeError(f"{name} is not a --set keyword: use {FLAGGED[name]}")
     if value.startswith("dict("):
         return name, parse_policy_kwargs(value)
+    return name, _literal(value)
+
+
+def _literal(value: str) -> Any:
+    """A Python literal, or else the text itself."""
     try:
-        return name, ast.literal_eval(value)
+        return ast.literal_eval(value)
     except (ValueError, SyntaxError):
-        return name, value
+        return value
+
+
+def parse_env_kwarg(text: str) -> tuple[str, Any]:
+    """
+    An ``--env-kwargs NAME:VALUE`` item, as rl-zoo3 writes them: a keyword of the environment and
+    its value, a Python literal or else the text itself (``lazy:True``, ``k:4``).
+
+    :param text: the flag's ``NAME:VALUE`` text.
+    """
+    name, sep, value = text.partition(":")
+    if not sep or not name.isidentifier():
+        raise argparse.ArgumentTypeError(f"an environment keyword is NAME:VALUE with NAME a keyword, got {text!r}")
+    if name == "epsilon":
+        raise argparse.ArgumentTypeError("epsilon is not an --env-kwargs keyword: use --epsilon")
+    return name, _literal(value)
 
 
 def format_result(result: dict[str, float]) -> str:
@@ -133,6 +153,8 @@ def _add_env_flags(parser: argparse.ArgumentParser, trained: bool = False) -> No
                              "paper's blind setting)")  # fmt: skip
     parser.add_argument("--epsilon", type=float, default=0.0,
                         help=f"probability that an action is replaced by a random one{same} (default: 0)")  # fmt: skip
+    parser.add_argument("--env-kwargs", nargs="+", type=parse_env_kwarg, default=[], metavar="NAME:VALUE",
+                        help=f"keywords of the environment{same}, e.g. lazy:True (the lazy maze; default: none)")  # fmt: skip
 
 
 def add_script_sweep_flags(parser: argparse.ArgumentParser, seeds: int, out: str) -> None:
@@ -387,6 +409,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 tensorboard_log=args.tensorboard_log,
                 hyperparams=args.hyperparams,
                 overrides=target_overrides(args.target_obs_rate, dict(args.set)),
+                env_kwargs=dict(args.env_kwargs),
             )
             budget = "--timesteps" if args.timesteps is not None else "the hyperparameter file's n_timesteps"
             print(
@@ -399,13 +422,13 @@ def main(argv: Sequence[str] | None = None) -> None:
                 model.save(args.save)
                 print(f"saved to {args.save}")
             if args.eval_episodes > 0:
-                env = make_env_source(args.env, args.epsilon)
+                env = make_env_source(args.env, args.epsilon, dict(args.env_kwargs))
                 result = evaluate(model, env, n_eval_episodes=args.eval_episodes, seed=evaluation_seed(args.seed))
                 print(format_result(result))
         elif args.command == "eval":
             model = load_model(args.path)
             _check_low_level(model, parse_low_level(args.low_level))
-            env = make_env_source(args.env, args.epsilon)
+            env = make_env_source(args.env, args.epsilon, dict(args.env_kwargs))
             result = evaluate(model, env, n_eval_episodes=args.episodes, deterministic=args.deterministic, seed=args.seed)
             print(json.dumps(result) if args.json else format_result(result))
         elif args.command == "benchmark":

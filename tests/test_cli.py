@@ -78,6 +78,9 @@ def test_rpg_through_the_console_script(tmp_path: Path) -> None:
         (["eval", "missing.zip", "--env", "CartPole-v1"], "missing.zip"),
         (["train", "--algo", "rpg", "--env", "CartPole-v1", "--set", "gamma"], "NAME=VALUE with NAME a keyword"),
         (["train", "--algo", "bonn", "--env", "CartPole-v1", "--set", "acquisition_cost=1"], "use --acquisition-cost"),
+        (["train", "--algo", "bonn", "--env", "OracleMaze-v0", "--env-kwargs", "lazy"], "NAME:VALUE with NAME a keyword"),
+        (["train", "--algo", "bonn", "--env", "Rooms3x3-v0", "--env-kwargs", "epsilon:0.1"], "use --epsilon"),
+        (["train", "--algo", "bonn", "--env", "CartPole-v1", "--env-kwargs", "foo:1"], "unexpected keyword argument 'foo'"),
         (["train", "--algo", "bonn", "--env", "CartPole-v1", "--set", "gate=coin"], "BonnPolicy's, so pass it in policy_"),
         (["train", "--algo", "rpg", "--env", "CartPole-v1", "--set", "n_step=5"], "RPG takes no keyword 'n_step'"),
         (["--threads", "0", "train", "--algo", "rpg", "--env", "CartPole-v1"], "--threads: must be >= 1, got 0"),
@@ -297,3 +300,16 @@ def test_an_environment_registered_by_a_module_trains_from_module_and_id(
     model, steps = build("bonn", "my_task_module:MyTaskFromModule-v0", hyperparams=tmp_path, seed=0)
     assert model.env.get_attr("spec")[0].id == "MyTaskFromModule-v0"
     assert steps == 100
+
+
+def test_env_kwargs_reach_the_training_and_the_evaluation(capsys: pytest.CaptureFixture[str]) -> None:
+    # The maze's time limit cut to 30 steps (its own: 200), in the training and in the evaluation
+    # after it; the lazy form is the one trained.
+    argv = ["train", "--algo", "bonn", "--env", "OracleMaze-v0", "--env-kwargs", "lazy:True", "max_episode_steps:30",
+            "--timesteps", "300", "--n-envs", "2", "--seed", "0", "--eval-episodes", "3"]  # fmt: skip
+    main(argv)
+    numbers = {k: float(v) for k, v in (line.split() for line in capsys.readouterr().out.splitlines()[-5:])}
+    assert numbers["length_mean"] == 30.0  # an untrained policy finds no goal in 30 steps
+    model, _ = build("bonn", "OracleMaze-v0", env_kwargs={"lazy": True, "max_episode_steps": 30})
+    assert model.get_env().get_attr("lazy")[0] is True
+    assert model.get_env().get_attr("max_episode_steps")[0] == 30
