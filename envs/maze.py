@@ -285,7 +285,7 @@ class OracleMazeEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     :param max_steps: the time limit (default: 4 x the number of free cells).
     :param render_mode: ``"rgb_array"`` or ``"ansi"``.
     :param lazy: supply the instruction through :meth:`high_level_observation` only (the lazy
-        ``y`` protocol of :class:`~sb3_bonn.common.wrappers.ObservationSplit`).
+        ``y`` protocol of :class:`~sb3_bonn.common.acquisition.ObservationSplit`).
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": 8}

@@ -12,8 +12,8 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_bonn_envs.maze as maze_module
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
+from sb3_bonn.common.acquisition import LazyObservation
 from sb3_bonn.common.vec_env import AcquisitionVecEnv, EnvMaker, GymnasiumVecEnv
-from sb3_bonn.common.wrappers import LazyObservation
 from sb3_bonn_envs import OracleMazeEnv, OracleMazeVectorEnv, make_batched
 
 SMALL = {"size": 3}  # 17 free cells, episodes of at most 68 steps

@@ -12,9 +12,9 @@ from pathlib import Path
 
 from sb3_bonn.benchmarks.runs import EVAL_EPISODES, RESULTS_DIR, RunSpec, group, mean_std
 from sb3_bonn.benchmarks.table1 import current_room_limit
+from sb3_bonn.common.acquisition import check_cost
 from sb3_bonn.common.lagrangian import check_rate
 from sb3_bonn.common.output import pyplot, write_text
-from sb3_bonn.common.wrappers import check_cost
 
 # (env, epsilon) -> the paper's point of Section 5.3, (reward, obs_fraction): the x = position
 # agent's "about -18 at 16%" on the 2 x 2 rooms with action noise.

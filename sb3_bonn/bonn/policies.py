@@ -75,7 +75,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
     must treat the samples of a batch apart for this to hold: no batch normalisation). The recurrent
     state is ``(h, o_last, counters)``, the counters holding the D-BONN option index and the
     step in the episode. On an environment that supplies ``y`` lazily
-    (:class:`~sb3_bonn.common.wrappers.ObservationSplit`), ``y_t`` is bought after ``sigma_t`` is
+    (:class:`~sb3_bonn.common.acquisition.ObservationSplit`), ``y_t`` is bought after ``sigma_t`` is
     drawn, for the copies that acquire only, and is zeros in the others. The value baseline (an
     addition to the paper, offered beside its moving average) reads the inputs of the acquisition
     model, ``(h_{t-1}, x_t)``, which do not depend on the step's own choices; its gradient stops there.
@@ -85,7 +85,7 @@ class BonnPolicy(EpisodicRecurrentPolicy):
         acquire, and its choice there counts in no log-probability nor entropy. ``x`` is a vector;
         ``y`` a vector or an image (``uint8``, channels first as SB3's ``VecTransposeImage``
         gives it), which without an extractor is flattened and divided by 255.
-    :param action_space: the joint action ``(sigma, a)`` of :class:`~sb3_bonn.common.wrappers.JointAction`:
+    :param action_space: the joint action ``(sigma, a)`` of :class:`~sb3_bonn.common.acquisition.JointAction`:
         ``MultiDiscrete([2, n])``, or ``Box(1 + d)`` with ``sigma`` in the first slot (within [0, 1]).
     :param lr_schedule: learning-rate schedule.
     :param n_x: size of the representation of ``x`` (``N_x``); unused with ``x_extractor_class``.

@@ -20,11 +20,11 @@ from stable_baselines3.common.type_aliases import MaybeCallback, Schedule
 from stable_baselines3.common.utils import check_for_correct_spaces, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_bonn.common.acquisition import check_action_space
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns, gae_advantages
 from sb3_bonn.common.buffers import EpisodeBatch, EpisodeBuffer
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
 from sb3_bonn.common.vec_env import AcquisitionVecEnv, EnvSource, env_copies, pausable, vec_high_level, vectorize
-from sb3_bonn.common.wrappers import check_action_space
 
 Baseline = Literal["moving_average", "value", "none"]
 SelfEpisodic = TypeVar("SelfEpisodic", bound="EpisodicPolicyGradient")

@@ -15,6 +15,7 @@ from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.common.utils import obs_as_tensor
 from torch import nn
 
+from sb3_bonn.common.acquisition import check_action_space
 from sb3_bonn.common.distributions import (
     categorical_log_prob,
     categorical_log_prob_entropy,
@@ -22,18 +23,17 @@ from sb3_bonn.common.distributions import (
     sample_categorical,
     sample_gaussian,
 )
-from sb3_bonn.common.wrappers import check_action_space
 
 TensorObs = th.Tensor | dict[str, th.Tensor]
 RecurrentState = tuple[th.Tensor, ...]
-# A lazy environment's y for a step's acquisition choices (sb3_bonn.common.wrappers.LazyObservation.acquire).
+# A lazy environment's y for a step's acquisition choices (sb3_bonn.common.acquisition.LazyObservation.acquire).
 Acquire = Callable[[np.ndarray], np.ndarray]
 
 
 def acquirer(observation: Any) -> Acquire | None:
     """
     How to buy ``y`` on ``observation``: its ``acquire`` for an observation of an environment that
-    supplies ``y`` lazily (a :class:`~sb3_bonn.common.wrappers.LazyObservation`), else ``None``.
+    supplies ``y`` lazily (a :class:`~sb3_bonn.common.acquisition.LazyObservation`), else ``None``.
 
     :param observation: an observation as the environment returned it.
     """

@@ -30,15 +30,8 @@ from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from sb3_bonn.common.wrappers import (
-    ActionNoiseWrapper,
-    HighLevelSupply,
-    JointAction,
-    LowLevel,
-    ObservationSplit,
-    as_low_level,
-    check_cost,
-)
+from sb3_bonn.common.acquisition import HighLevelSupply, JointAction, LowLevel, ObservationSplit, as_low_level, check_cost
+from sb3_bonn.common.wrappers import ActionNoiseWrapper
 from sb3_bonn_envs import make_batched
 from sb3_bonn_envs.noise import check_epsilon
 
@@ -167,7 +160,7 @@ class GymnasiumVecEnv(VecEnv):
 
 def vec_high_level(venv: VecEnv) -> tuple[spaces.Space, Callable[[np.ndarray], Any], str] | None:
     """
-    The lazy ``y`` of a ``VecEnv``'s environments (see :class:`~sb3_bonn.common.wrappers.ObservationSplit`):
+    The lazy ``y`` of a ``VecEnv``'s environments (see :class:`~sb3_bonn.common.acquisition.ObservationSplit`):
     their high-level observation space, a function that supplies it for some copies (``rows``)
     and the method's name; ``None`` for eager environments. A batched environment behind
     :class:`GymnasiumVecEnv` is asked once for all the rows (``high_level_observation(rows)``);
@@ -217,13 +210,13 @@ class AcquisitionVecEnv(VecEnvWrapper):
     of the paper): observations ``{"x", "y"}`` cut as the wrapper cuts them, ``x`` ending with the
     previous action (zeros at an episode's start), the joint action ``(sigma, a)`` in
     ``MultiDiscrete([2, n])`` or, for a ``Box`` action space, the ``Box`` of
-    :class:`~sb3_bonn.common.wrappers.JointAction`, the reward ``r - acquisition_cost * sigma`` and
+    :class:`~sb3_bonn.common.acquisition.JointAction`, the reward ``r - acquisition_cost * sigma`` and
     ``info["task_reward"]``, ``info["acquired"]``. The environments' own ``Monitor`` or a
     ``VecMonitor`` under it records the task's reward.
 
     Environments that supply ``y`` lazily (:func:`vec_high_level`) are asked for it only for the
     copies that acquire, when the policy calls ``obs.acquire(sigma)`` on the
-    :class:`~sb3_bonn.common.wrappers.LazyObservation` handed out; nothing may stand between
+    :class:`~sb3_bonn.common.acquisition.LazyObservation` handed out; nothing may stand between
     this wrapper and the policy that rebuilds the observation (it must be the outermost ``VecEnv``).
 
     :param venv: the environments, with a ``Discrete`` or a bounded one-axis ``Box`` action space.
