@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 import statistics
 import sys
 import time
@@ -43,7 +42,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from sb3_bonn.benchmarks.runs import machine_description
 from sb3_bonn.cli import count, step_count
-from sb3_bonn.common.output import write_text
+from sb3_bonn.common.output import write_json
 from sb3_bonn.zoo import make_env_source, train
 from sb3_bonn_envs import make_batched
 
@@ -199,8 +198,7 @@ def main() -> None:
         **({"timesteps": args.timesteps} if args.measure == "updates" else {"seconds": args.seconds}),
         "results": results,
     }
-    write_text(out, json.dumps(record, indent=2) + "\n")
-    print(json.dumps(record, indent=2))
+    print(write_json(out, record))
 
 
 if __name__ == "__main__":

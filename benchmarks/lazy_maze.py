@@ -15,7 +15,6 @@ with the acquisitions and the steps of the same episodes.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -28,7 +27,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_bonn.benchmarks.runs import machine_description
 from sb3_bonn.cli import count, step_count
-from sb3_bonn.common.output import write_text
+from sb3_bonn.common.output import write_json
 from sb3_bonn.zoo import build
 
 ENV_ID = "OracleMaze-v0"
@@ -123,8 +122,7 @@ def main() -> None:
         "rounds": args.rounds,
         "results": summary,
     }
-    write_text(out, json.dumps(record, indent=2) + "\n")
-    print(json.dumps(record, indent=2))
+    print(write_json(out, record))
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ One torch thread for all.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 import warnings
@@ -31,7 +30,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_bonn.benchmarks.runs import machine_description
 from sb3_bonn.cli import count, step_count
-from sb3_bonn.common.output import write_text
+from sb3_bonn.common.output import write_json
 from sb3_bonn.zoo import build
 
 COSTS = {"CartPole-v0": 0.5, "Rooms3x3-v0": 1.0, "LunarLander-v3": 0.5}  # the paper's first BONN column
@@ -128,7 +127,7 @@ def main() -> None:
     for env_id, entry in report["envs"].items():
         for name, s in entry["summary"].items():
             print(f"{env_id:<16}{name:<24}{s['steps_per_s_median']:>18,.0f}{s['ratio_to_a2c_median']:>14.2f}")
-    write_text(args.out, json.dumps(report, indent=2))
+    write_json(args.out, report)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ change in the machine's load falls on both.
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing
 import tempfile
 import time
@@ -25,6 +24,7 @@ import torch as th
 from sb3_bonn.benchmarks.runs import RunSpec, append_row, check_specs, execute, machine_description, with_settings
 from sb3_bonn.benchmarks.sweep import run_sweep as ray_sweep
 from sb3_bonn.cli import count, step_count
+from sb3_bonn.common.output import write_json
 
 RESULTS = Path(__file__).parent / "results" / "sweep_overhead.json"
 
@@ -74,9 +74,7 @@ def main() -> None:
     ratio = sum(walls["ray"]) / sum(walls["pool"])
     summary = {"runs": args.runs, "workers": args.workers, "timesteps": args.timesteps, "walls_s": walls,
                "ray_over_pool": round(ratio, 3), "machine": machine_description()}  # fmt: skip
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(summary, indent=2) + "\n")
-    print(json.dumps(summary))
+    print(write_json(args.out, summary))
 
 
 if __name__ == "__main__":

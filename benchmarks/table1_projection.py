@@ -20,7 +20,6 @@ in ``--walls`` (a Table 1 results file) where there are some, and is probed othe
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -29,7 +28,7 @@ import torch as th
 from sb3_bonn.benchmarks.runs import RunSpec, group, machine_description, read_results, time_left
 from sb3_bonn.benchmarks.table1 import CONTROLS, table1_rows, table1_specs
 from sb3_bonn.cli import count, step_count
-from sb3_bonn.common.output import write_text
+from sb3_bonn.common.output import write_json
 from sb3_bonn.zoo import build
 
 RESULTS = Path(__file__).parent / "results"
@@ -107,7 +106,7 @@ def main() -> None:
         "kinds": rows, "runs": len(runs), "projected_hours": total / 3600,
         "probe_wall_s": time.perf_counter() - start, "machine": machine_description(),
     }  # fmt: skip
-    write_text(Path(args.out), json.dumps(summary, indent=2) + "\n")
+    write_json(args.out, summary)
     print(f"{len(runs)} runs on {args.workers} workers: {total / 3600:.1f} h projected ({summary['machine']})")
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -31,6 +32,19 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_json(path: str | Path, record: Any) -> str:
+    """
+    Write ``record`` to ``path`` as indented JSON (:func:`write_text`), numpy numbers as floats.
+
+    :param path: the file written.
+    :param record: what it holds.
+    :return: the JSON text, for the script to print.
+    """
+    text = json.dumps(record, indent=2, default=float)
+    write_text(path, text + "\n")
+    return text
 
 
 def write_text(path: str | Path, text: str) -> Path:
