@@ -271,7 +271,7 @@ def run_pareto(
         ax.axhline(limit, color="black", linestyle=":", label="current-room limit")
     ax.set_xlabel("obs fraction (acquisitions / steps)")
     ax.set_ylabel("reward")
-    ax.set_title(f"{env}, ε = {epsilon}: reward against cost, points by {SWEPT[by]}")
+    ax.set_title(f"{env}, ε = {epsilon}: reward against cost,\npoints by {SWEPT[by]}", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     png = out / f"{stem}.png"
