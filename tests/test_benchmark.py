@@ -5,6 +5,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sb3_bonn.benchmarks.pareto import pareto_front, pareto_report, run_pareto, undominated
@@ -279,6 +280,16 @@ def test_write_text_replaces_a_file_whole(tmp_path: Path) -> None:
     write_text(path, "second\n")
     assert path.read_text() == "second\n"
     assert [p.name for p in path.parent.iterdir()] == ["table.md"]  # no temporary file left
+
+
+def test_write_json_writes_numpy_numbers_as_json_numbers(tmp_path: Path) -> None:
+    import json
+
+    from sb3_bonn.common.output import write_json
+
+    text = write_json(tmp_path / "record.json", {"steps_per_s": np.float32(1.5), "runs": [np.int64(3)], "name": "a"})
+    expected = {"steps_per_s": 1.5, "runs": [3.0], "name": "a"}
+    assert json.loads((tmp_path / "record.json").read_text()) == json.loads(text) == expected
 
 
 def test_undominated_keeps_what_no_point_has_at_fewer_looks_and_more_reward() -> None:
