@@ -180,6 +180,10 @@ def test_samplers_give_keywords_the_constructors_take_and_the_converter_the_file
                                  "clip_range": 0.1}), 0, 2, {},
     )  # fmt: skip
     assert RPG("GruPolicy", "CartPole-v0", **rpg).policy.n_gru == 16
+    # Continuous actions (the zoo's n_actions > 0): the Gaussian actor's initial spread is sampled too.
+    continuous = sample_bonn_params(optuna.trial.FixedTrial({**fixed, "log_std_init": -1.0}), 2, 2, {})
+    assert BONN("BonnPolicy", "Pendulum-v1", **continuous).policy.log_std.tolist() == [-1.0]
+    assert convert_params({**fixed, "log_std_init": -1.0})["policy_kwargs"]["log_std_init"] == -1.0
     assert isinstance(rpg["learning_rate"], SimpleLinearSchedule)
     register()
     assert rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER["bonn"] is convert_params

@@ -25,7 +25,7 @@ from sb3_bonn.zoo import _keywords, parse_schedule
 # The learning rate's schedules: constant, rl-zoo3's linear decay, and held for half the training
 # then decayed (the CartPole settings' lin_<rate>_from_0.5).
 SCHEDULES = {"constant": None, "linear": "lin_{}", "held_half": "lin_{}_from_0.5"}
-POLICY_KEYS = ("n_x", "n_y", "n_gru", "option_model", "n_repr")
+POLICY_KEYS = ("n_x", "n_y", "n_gru", "option_model", "n_repr", "log_std_init")
 
 
 def convert_params(sampled: dict[str, Any]) -> dict[str, Any]:
@@ -63,8 +63,14 @@ def episode_choices(n_envs: int) -> list[int]:
     return [n for n in EPISODES if n >= n_envs] or [n_envs]
 
 
-def _sample_common(trial: optuna.Trial, cls: type[EpisodicPolicyGradient], n_envs: int) -> None:
-    """The shared algorithm's hyperparameters (and the fast path's, once the constructor takes them)."""
+def _sample_common(trial: optuna.Trial, cls: type[EpisodicPolicyGradient], n_envs: int, n_actions: int) -> None:
+    """
+    The shared algorithm's hyperparameters (and the fast path's, once the constructor takes
+    them); for continuous actions (the zoo's ``n_actions`` is the ``Box``'s size, 0 otherwise) the
+    Gaussian actor's initial log standard deviation as well.
+    """
+    if n_actions > 0:
+        trial.suggest_float("log_std_init", -2.0, 1.0)
     trial.suggest_float("learning_rate", 3e-4, 0.1, log=True)
     trial.suggest_categorical("lr_schedule", list(SCHEDULES))
     trial.suggest_categorical("n_episodes", episode_choices(n_envs))
@@ -110,12 +116,13 @@ def sample_bonn_params(trial: optuna.Trial, n_actions: int, n_envs: int, additio
     entropy and the schedule of lambda (``cost_delay``, then ``cost_warmup``).
 
     :param trial: the Optuna trial.
-    :param n_actions: the zoo's action count (for continuous actions; unused).
+    :param n_actions: the zoo's size of a ``Box`` action space (here the joint ``(sigma, a)``), 0 for
+        discrete actions: above 0 the actor's ``log_std_init`` is sampled too.
     :param n_envs: the zoo's number of environments (the batch sizes from it up: :func:`episode_choices`).
     :param additional_args: the zoo's other arguments (unused).
     :return: constructor keywords.
     """
-    _sample_common(trial, BONN, n_envs)
+    _sample_common(trial, BONN, n_envs, n_actions)
     for name in ("n_x", "n_y", "n_gru"):
         trial.suggest_categorical(name, [5, 10, 16, 32, 64])
     trial.suggest_categorical("option_model", ["gru", "linear"])
@@ -130,12 +137,13 @@ def sample_rpg_params(trial: optuna.Trial, n_actions: int, n_envs: int, addition
     R-PG: the shared algorithm's hyperparameters and the sizes of ``GruPolicy``.
 
     :param trial: the Optuna trial.
-    :param n_actions: the zoo's action count (unused).
+    :param n_actions: the zoo's size of a ``Box`` action space, 0 for discrete actions: above 0 the
+        actor's ``log_std_init`` is sampled too.
     :param n_envs: the zoo's number of environments (the batch sizes from it up: :func:`episode_choices`).
     :param additional_args: the zoo's other arguments (unused).
     :return: constructor keywords.
     """
-    _sample_common(trial, RPG, n_envs)
+    _sample_common(trial, RPG, n_envs, n_actions)
     trial.suggest_categorical("n_repr", [8, 16, 32, 64])
     trial.suggest_categorical("n_gru", [8, 16, 32, 64])
     return _finish(trial)
