@@ -7,8 +7,10 @@ CartPole-v0 blind, lambda 0.5 by default. Three steps, each rl-zoo3's own comman
    environments (``-params n_envs:N``) and is worth the budgeted return of its last evaluation
    (``--eval-episodes`` deterministic episodes, task reward minus lambda times acquisitions).
 2. The best trial (``--trial-id``, its ``--trial-steps``) and the hyperparameter file's settings
-   (their own budget) train again on seeds ``0 .. --seeds - 1``, a pair of the same seed side by
-   side, one core each, so that their walls are measured under the same load.
+   (their own budget) train again on seeds ``0 .. --seeds - 1``, two runs at a time, one core
+   each, in the order best trial then file for each seed: every run shares the machine with one
+   other (the shorter best-trial run of a seed ends first, and the next seed's starts beside the
+   file's), so that their walls are measured under the same load.
 3. Each trained model is evaluated as every row of the benchmarks is: 100 stochastic episodes on
    seed ``10000 + seed``, the deterministic policy beside (``sb3_bonn.evaluate``).
 
@@ -89,7 +91,7 @@ def run_study(args: argparse.Namespace, journal: Path) -> optuna.Study:
 
 def retrain(args: argparse.Namespace, journal: Path, best: int) -> list[dict[str, Any]]:
     """
-    Steps 2 and 3: the best trial and the file's settings, a pair of each seed side by side, evaluated.
+    Steps 2 and 3: the best trial and the file's settings on each seed, two runs at a time, evaluated.
 
     :param args: the script's arguments.
     :param journal: the study's journal file.
@@ -149,7 +151,7 @@ def report(args: argparse.Namespace, study: optuna.Study, rows: list[dict[str, A
         lines.append(f"| {t.number} | {t.state.name.lower()} | {value} | {task} | {obs} | {params} |")
     lines += [
         "",
-        f"Retrained on seeds 0-{args.seeds - 1}, each pair of one seed side by side; {EVAL_EPISODES} stochastic "
+        f"Retrained on seeds 0-{args.seeds - 1}, two runs at a time; {EVAL_EPISODES} stochastic "
         "episodes on seed 10000 + seed, the deterministic policy beside; mean ± std over seeds.",
         "",
         "| settings | steps | reward | obs | det. reward | det. obs | wall s (each seed) |",

@@ -204,7 +204,8 @@ class ExperimentManager(ZooExperimentManager):
         if algo in PROJECT_ALGOS and not kwargs.get("config"):
             kwargs["config"] = str(HYPERPARAMS_DIR / f"{algo}.yml")
         super().__init__(args, algo, env_id, log_folder, *rest, **kwargs)
-        self._trial_local = threading.local()  # the trial's evaluation environment, per Optuna thread
+        # Per Optuna thread: the trial's evaluation environment, and the batched VecEnv being built.
+        self._trial_local = threading.local()
         if self.optimize_hyperparameters and self.storage is not None:
             check_storage(self.storage)
 
