@@ -8,7 +8,8 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 from sb3_bonn import BONN, AcquisitionWrapper
-from sb3_bonn.common.vec_env import AcquisitionVecEnv, GymnasiumVecEnv
+from sb3_bonn.common.vec_env import AcquisitionVecEnv, BatchedVecMonitor, GymnasiumVecEnv
+from sb3_bonn_envs import make_batched
 
 SETTINGS = [("CartPole-v1", None), ("CartPole-v1", [0, 2]), ("Rooms2x2-v0", ["position"]), ("Rooms2x2-v0", None)]
 
@@ -91,6 +92,36 @@ def test_the_adapter_steps_as_a_dummy_vec_env(env_id: str) -> None:
             assert set(info_d[i]) == set(info_a[i])
         ended += done_d.sum()
     assert ended >= 3
+
+
+def test_the_batched_monitor_records_what_sb3s_records(tmp_path) -> None:
+    """BatchedVecMonitor visits only the copies that ended: the infos, statistics and file of SB3's VecMonitor."""
+    n = 4
+    ours = BatchedVecMonitor(GymnasiumVecEnv(make_batched("CartPole-v1", n)), filename=str(tmp_path / "ours"))
+    sb3 = VecMonitor(GymnasiumVecEnv(make_batched("CartPole-v1", n)), filename=str(tmp_path / "sb3"))
+    for env in (ours, sb3):
+        env.seed(3)
+        env.reset()
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        actions = rng.integers(0, 2, n)
+        _, rew_o, done_o, info_o = ours.step(actions)
+        _, rew_s, done_s, info_s = sb3.step(actions)
+        np.testing.assert_array_equal(rew_o, rew_s)
+        np.testing.assert_array_equal(done_o, done_s)
+        for io, is_ in zip(info_o, info_s, strict=True):
+            assert io.keys() == is_.keys()
+            if "episode" in io:
+                assert (io["episode"]["r"], io["episode"]["l"]) == (is_["episode"]["r"], is_["episode"]["l"])
+    assert ours.episode_count == sb3.episode_count >= 20
+    ours.close()
+    sb3.close()
+    rows = [
+        [line.split(",")[:2] for line in (tmp_path / f"{name}.monitor.csv").read_text().splitlines()[2:]]
+        for name in ("ours", "sb3")
+    ]
+    assert rows[0] == rows[1]
+    assert len(rows[0]) == ours.episode_count
 
 
 def test_the_adapter_refuses_next_step_resets() -> None:

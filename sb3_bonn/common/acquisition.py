@@ -213,9 +213,11 @@ class JointAction:
         whole = actions.dtype.kind in "iu" or (actions.dtype.kind == "f" and bool((actions == np.round(actions)).all()))
         if actions.ndim != 2 or actions.shape[1] != 2 or not whole:
             raise ValueError(f"the actions must be (sigma, a) integer pairs of shape (n, 2), got {actions.tolist()}")
-        sigma, a = actions[:, 0].astype(np.int64), actions[:, 1].astype(np.int64)
-        if ((sigma != 0) & (sigma != 1)).any() or (a < 0).any() or (a >= self.n).any():
+        # Both columns' bounds in two reductions: per call, not per element, is what a check costs here.
+        low, high = (actions.min(axis=0).tolist(), actions.max(axis=0).tolist()) if len(actions) else ((0, 0), (0, 0))
+        if low[0] < 0 or high[0] > 1 or low[1] < 0 or high[1] >= self.n:
             raise ValueError(f"the actions must be (sigma, a) in MultiDiscrete([2, {self.n}]), got {actions.tolist()}")
+        sigma, a = actions[:, 0].astype(np.int64), actions[:, 1].astype(np.int64)
         return sigma, a + self.start, self._eye[a]
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import time
 from collections.abc import Callable, Sequence
 from typing import Any, SupportsFloat
 
@@ -80,16 +81,20 @@ class GymnasiumVecEnv(VecEnv):
         obs, rewards, terminated, truncated, infos = self.vector_env.step(self._actions)
         self._check_obs(obs, "step")
         dones = np.logical_or(terminated, truncated)
-        step_infos = self._unbatch(infos)
+        # One dict per copy with the time limit's flag, made in one pass: a step's per-copy work
+        # in Python is most of what this adapter costs.
+        cuts = (np.asarray(truncated) & ~np.asarray(terminated)).tolist()
+        step_infos = self._unbatch(infos, [{"TimeLimit.truncated": cut} for cut in cuts])
         if dones.any():
-            finals = self._unbatch(infos["final_info"]) if "final_info" in infos else step_infos
-            for i in np.flatnonzero(dones):
+            finals = self._unbatch(infos["final_info"]) if "final_info" in infos else None
+            for i in np.flatnonzero(dones).tolist():
                 # The top-level info of a copy that reset is its reset info; SB3 gives the step's.
+                cut = step_infos[i].pop("TimeLimit.truncated")
                 self.reset_infos[i] = step_infos[i]
-                step_infos[i] = finals[i]
+                if finals is not None:
+                    step_infos[i] = finals[i]
                 step_infos[i]["terminal_observation"] = infos["final_obs"][i]
-        for info, cut in zip(step_infos, (np.asarray(truncated) & ~np.asarray(terminated)).tolist(), strict=True):
-            info["TimeLimit.truncated"] = cut
+                step_infos[i]["TimeLimit.truncated"] = cut
         return obs, np.asarray(rewards, dtype=np.float32), dones, step_infos
 
     def _check_obs(self, obs: Any, where: str) -> None:
@@ -110,9 +115,15 @@ class GymnasiumVecEnv(VecEnv):
                     f"where {self.observation_space} asks for arrays of shape {expected}"
                 )
 
-    def _unbatch(self, infos: dict[str, Any]) -> list[dict[str, Any]]:
-        """Gymnasium's dict of batched infos (``_key`` masks say which copies have a key) as one dict per copy."""
-        out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+    def _unbatch(self, infos: dict[str, Any], out: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+        """
+        Gymnasium's dict of batched infos (``_key`` masks say which copies have a key) as one dict per copy.
+
+        :param infos: the batched infos.
+        :param out: the per-copy dicts to add the keys to (default: new empty ones).
+        """
+        if out is None:
+            out = [{} for _ in range(self.num_envs)]
         for key, value in infos.items():
             if key.startswith("_") or key in ("final_obs", "final_info"):
                 continue
@@ -156,6 +167,41 @@ class GymnasiumVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None] * self.num_envs
+
+
+class BatchedVecMonitor(VecMonitor):
+    """
+    SB3's ``VecMonitor`` (the same episode statistics, ``info["episode"]`` and monitor file),
+    its step's loop over the copies whose episode ended rather than over every copy: with a
+    hundred batched copies, of which one ends now and then, that loop was a tenth of the
+    environments' step.
+
+    :param venv: the environments.
+    :param kwargs: ``VecMonitor``'s keywords (``filename``, ``info_keywords``).
+    """
+
+    def __init__(self, venv: VecEnv, **kwargs: Any) -> None:
+        super().__init__(venv, **kwargs)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self.episode_returns += rewards
+        self.episode_lengths += 1
+        new_infos = list(infos)
+        for i in np.flatnonzero(dones).tolist():
+            info = infos[i].copy()
+            elapsed = round(time.time() - self.t_start, 6)
+            episode_info = {"r": self.episode_returns[i], "l": self.episode_lengths[i], "t": elapsed}
+            for key in self.info_keywords:
+                episode_info[key] = info[key]
+            info["episode"] = episode_info
+            self.episode_count += 1
+            self.episode_returns[i] = 0
+            self.episode_lengths[i] = 0
+            if self.results_writer:
+                self.results_writer.write_row(episode_info)
+            new_infos[i] = info
+        return obs, rewards, dones, new_infos
 
 
 def vec_high_level(venv: VecEnv) -> tuple[spaces.Space, Callable[[np.ndarray], Any], str] | None:
@@ -296,9 +342,12 @@ class AcquisitionVecEnv(VecEnvWrapper):
             info["task_reward"] = reward
             info["acquired"] = sigma
         self.task_rewards = np.asarray(rewards, dtype=np.float64)
-        self._prev_action = np.where(dones[:, None], 0.0, taken).astype(np.float32)
-        self._used = np.where(dones, 0, self._used)
-        budgeted = (rewards.astype(np.float64) - self.acquisition_cost * self._sigma).astype(np.float32)
+        # taken and _used are this step's own arrays (JointAction.split's, step_async's sum).
+        if dones.any():
+            taken[dones] = 0.0
+            self._used[dones] = 0
+        self._prev_action = taken
+        budgeted = (self.task_rewards - self.acquisition_cost * self._sigma).astype(np.float32)
         return self._observation(obs), budgeted, dones, infos
 
 
@@ -481,7 +530,7 @@ def vectorize(
 
     An id or an ``EnvMaker`` whose environment has a batched form (``sb3_bonn_envs.make_batched``:
     CartPole, the rooms, the maze) becomes that batched environment behind
-    :class:`~sb3_bonn.common.vec_env.GymnasiumVecEnv` and SB3's ``VecMonitor``, its copies seeded
+    :class:`~sb3_bonn.common.vec_env.GymnasiumVecEnv` and :class:`BatchedVecMonitor` (SB3's ``VecMonitor``), its copies seeded
     ``seed, seed + 1, ...`` as ``make_vec_env`` seeds its copies, so that copy ``i`` lives the
     episodes the ``DummyVecEnv`` of single environments would. Otherwise the ``Monitor`` sits on
     each copy, as ``make_vec_env`` puts it. Either way SB3's episode statistics
@@ -497,7 +546,7 @@ def vectorize(
     maker = EnvMaker(env) if isinstance(env, str) else env if isinstance(env, EnvMaker) else None
     vector = maker.batched(n_envs) if maker is not None and batched else None
     if vector is not None:
-        vec_env: VecEnv = VecMonitor(GymnasiumVecEnv(vector))
+        vec_env: VecEnv = BatchedVecMonitor(GymnasiumVecEnv(vector))
     elif isinstance(env, str) or (callable(env) and not isinstance(env, (gym.Env, VecEnv))):
         # make_vec_env asks an id for rgb_array rendering by default; training never renders, and
         # an unrendered LunarLander keeps every engine particle alive, slowing its physics ~10x.

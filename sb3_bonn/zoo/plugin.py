@@ -33,13 +33,13 @@ import rl_zoo3.exp_manager
 import rl_zoo3.hyperparams_opt
 import rl_zoo3.utils
 from rl_zoo3.exp_manager import ExperimentManager as ZooExperimentManager
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecMonitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sb3_bonn.bonn import BONN
 from sb3_bonn.bonn.bonn import DEFAULT_ACQUISITION_COST
 from sb3_bonn.common.episodic import EpisodeTally, obs_fraction
-from sb3_bonn.common.vec_env import EnvMaker, GymnasiumVecEnv
+from sb3_bonn.common.vec_env import BatchedVecMonitor, EnvMaker, GymnasiumVecEnv
 from sb3_bonn.rpg import RPG
 from sb3_bonn.zoo import (
     DEFAULT_POLICY,
@@ -284,7 +284,7 @@ class ExperimentManager(ZooExperimentManager):
 
         def batched_vec_env(env_fns: list[Any], **_: Any) -> VecEnv:
             # The zoo's env_fns (single environments with their Monitor) are never called.
-            return VecMonitor(GymnasiumVecEnv(vector), filename=filename, **monitor_kwargs)
+            return BatchedVecMonitor(GymnasiumVecEnv(vector), filename=filename, **monitor_kwargs)
 
         return batched_vec_env
 
