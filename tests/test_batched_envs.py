@@ -19,7 +19,7 @@ from sb3_bonn_envs import (
     make_batched,
 )
 from sb3_bonn_envs.maze import bfs_distances, generate_maze, next_action, next_actions
-from sb3_bonn_envs.rooms import MOVES
+from sb3_bonn_envs.rooms import MOVES, RoomsEnv
 from sb3_bonn_envs.vector import add_infos, object_array
 
 ACTION_SEED = 1234  # the generator of the actions both sides are given
@@ -175,8 +175,9 @@ def test_bad_settings_raise() -> None:
         RoomsVectorEnv(0)
     with pytest.raises(ValueError, match="epsilon"):
         CartPoleVectorEnv(2, epsilon=1.5)
-    with pytest.raises(ValueError, match="render_mode"):
-        OracleMazeVectorEnv(2, render_mode="rgb_array")
+    for batched in (OracleMazeVectorEnv, RoomsVectorEnv, CartPoleVectorEnv):
+        with pytest.raises(ValueError, match="render_mode"):
+            batched(2, render_mode="rgb_array")
     with pytest.raises(ValueError, match="one per copy"):
         RoomsVectorEnv(2).reset(seed=[1, 2, 3])
     with pytest.raises(ValueError, match="seeds must be"):
@@ -194,6 +195,12 @@ def test_make_vec_with_the_vector_entry_point_gives_ours(env_id: str) -> None:
     assert env.max_episode_steps == gym.spec(env_id).max_episode_steps
     if expected is RoomsVectorEnv:
         assert env.rooms.k == gym.make(env_id).unwrapped.k
+
+
+def test_the_batched_rooms_defaults_are_the_single_rooms() -> None:
+    env, single = RoomsVectorEnv(), RoomsEnv()
+    assert (env.num_envs, env.rooms.k, env.epsilon, env.max_episode_steps) == (1, single.k, single.epsilon, 300)
+    assert env.render_mode is None
 
 
 def test_make_batched_covers_cartpole_and_not_lunar_lander() -> None:

@@ -126,12 +126,45 @@ def test_rooms_observation_rewards_and_termination() -> None:
 def test_rooms_render() -> None:
     env = RoomsEnv(k=2, render_mode="ansi")
     env.reset(seed=0)
-    text = env.render()
-    assert text.count("A") == 1
-    assert text.count("G") == 1
+    env.cell, env.goal = (1, 7), (8, 3)  # row 1 of the upper-right room; row 3 of the lower-left
+    # Drawn by hand: 2 x 2 rooms of 5 x 5 cells, walls between them, a door at each wall's midpoint.
+    assert env.render() == (
+        "#############\n"
+        "#.....#.....#\n"
+        "#.....#..A..#\n"
+        "#...........#\n"
+        "#.....#.....#\n"
+        "#.....#.....#\n"
+        "###.#####.###\n"
+        "#.....#.....#\n"
+        "#.....#.....#\n"
+        "#...........#\n"
+        "#...G.#.....#\n"
+        "#.....#.....#\n"
+        "#############\n"
+    )
+    env.goal = env.cell
+    assert env.render().count("G") == 0  # the agent is drawn over the goal
     image = RoomsEnv(k=2, render_mode="rgb_array")
     image.reset(seed=0)
     assert image.render().shape[2] == 3
+
+
+def test_rooms_infos_goals_and_bad_actions() -> None:
+    env = RoomsEnv(k=2)
+    obs, info = env.reset(seed=0)
+    assert info == {"cell": (0, 0), "room": (0, 0), "goal": env.goal, "action_replaced": False}
+    assert all(obs[key].dtype == env.observation_space[key].dtype for key in obs)  # int8, as SB3's buffers hold them
+    env.cell = (DOOR, ROOM - 1)
+    _, _, _, _, info = env.step(RIGHT)
+    assert (info["cell"], info["room"]) == ((DOOR, ROOM), (0, 1))
+    for bad in (4, -1, 1.5):
+        with pytest.raises(ValueError, match=f"invalid action {bad}"):
+            env.step(bad)
+    # The goal is uniform over every cell but the start (cell 0): each of the 24 others is drawn.
+    one = RoomsEnv(k=1)
+    rng = np.random.default_rng(0)
+    assert {one.draw_goal(rng) for _ in range(2000)} == set(range(1, ROOM * ROOM))
 
 
 def test_maze_is_perfect_and_the_instruction_is_a_shortest_path() -> None:
