@@ -16,7 +16,7 @@ from sb3_bonn_envs import (
     room_tour_return,
     rooms_per_side,
 )
-from sb3_bonn_envs.maze import bfs_distances, generate_maze, plan
+from sb3_bonn_envs.maze import OracleMazeVectorEnv, bfs_distances, cell_kind, generate_maze, new_episode, plan, surroundings
 from sb3_bonn_envs.rooms import DOOR, MOVES, ROOM
 
 IDS = [c[0] for c in CONFIGURATIONS]
@@ -411,12 +411,14 @@ HAND_DISTANCES = {
 }  # fmt: skip
 
 
-def hand_maze_env(monkeypatch: pytest.MonkeyPatch, start: tuple[int, int], epsilon: float = 0.0) -> OracleMazeEnv:
+def hand_maze_env(
+    monkeypatch: pytest.MonkeyPatch, start: tuple[int, int], epsilon: float = 0.0, render_mode: str | None = None
+) -> OracleMazeEnv:
     """The oracle maze on the hand-drawn map, reset to an episode from ``start`` to the goal (1, 5)."""
     import sb3_bonn_envs.maze as maze
 
     monkeypatch.setattr(maze, "generate_maze", lambda size, rng: HAND_WALLS.copy())
-    env = OracleMazeEnv(size=3, epsilon=epsilon)
+    env = OracleMazeEnv(size=3, epsilon=epsilon, render_mode=render_mode)
     for seed in range(5000):  # the episode whose start and goal the generator drew are these
         _, info = env.reset(seed=seed)
         if (info["cell"], info["goal"]) == (start, (1, 5)):
@@ -436,6 +438,39 @@ def test_the_hand_drawn_maze_is_what_the_environment_reads(monkeypatch: pytest.M
     obs = env._obs()
     assert obs["surroundings"][:9].tolist() == [1, 0, 1, 1, 0, 1, 1, 1, 1]
     assert obs["surroundings"][9:].tolist() == [0] * 9  # the goal is far
+    # Next to the goal: from (2, 3) the goal (1, 4) is up and to the right, the third of the nine cells.
+    near = surroundings(HAND_WALLS[None], np.array([[2, 3]]), np.array([[1, 4]]))[0]
+    assert near[:9].tolist() == [1, 0, 0, 1, 0, 1, 0, 0, 0]  # rows 1-3, columns 2-4 of the map
+    assert near[9:].tolist() == [0, 0, 1, 0, 0, 0, 0, 0, 0]
+    # What each cell is to a walker, by hand: corridors up-down and left-right, a bend, dead ends.
+    kinds = {(3, 1): "junction", (4, 1): "corridor", (3, 2): "corridor", (1, 3): "bend", (5, 1): "dead end"}
+    assert {c: cell_kind(HAND_WALLS, c) for c in kinds} == kinds
+
+
+def test_the_hand_drawn_maze_rendered(monkeypatch: pytest.MonkeyPatch) -> None:
+    env = hand_maze_env(monkeypatch, (5, 1), render_mode="ansi")
+    assert env.render() == "#######\n#.#..G#\n#.#.###\n#.....#\n#.#.#.#\n#A#.#.#\n#######\n"
+    assert OracleMazeEnv(size=3).render() is None
+    assert OracleMazeEnv(size=3, render_mode="rgb_array").render().shape[2] == 3
+
+
+def test_maze_episodes_settings_and_defaults() -> None:
+    # Start and goal are two different rooms (odd coordinates), drawn without replacement.
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        walls, start, goal = new_episode(2, rng)
+        assert start != goal
+        assert all(v % 2 == 1 for v in (*start, *goal))
+        assert not walls[start]
+        assert not walls[goal]
+    assert OracleMazeEnv(size=3, max_steps=7).max_steps == 7
+    assert OracleMazeEnv(size=3, max_steps=1).max_steps == 1
+    with pytest.raises(ValueError, match="max_steps must be >= 1"):
+        OracleMazeEnv(size=3, max_steps=0)
+    batched = OracleMazeVectorEnv(2, size=3, max_steps=7, max_episode_steps=9)
+    assert (batched.maze.max_steps, batched.max_episode_steps) == (7, 9)
+    default = OracleMazeVectorEnv()
+    assert (default.num_envs, default.maze.size, default.epsilon, default.lazy) == (1, 5, 0.0, False)
 
 
 def test_the_instruction_follows_the_known_shortest_path(monkeypatch: pytest.MonkeyPatch) -> None:
