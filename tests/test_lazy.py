@@ -181,6 +181,47 @@ def test_the_lazy_maze_is_the_eager_maze_step_for_step(seed: int) -> None:
         assert (rew_s, term_s) == (rew_l[0], term_l[0])
 
 
+def test_the_lazy_maze_searches_once_an_episode_at_its_first_request_and_none_at_the_goal(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    searches = []
+    original = maze_module.bfs_distances
+    monkeypatch.setattr(maze_module, "bfs_distances", lambda walls, goal: searches.append(goal) or original(walls, goal))
+    single, batched = OracleMazeEnv(lazy=True, **SMALL), OracleMazeVectorEnv(2, lazy=True, **SMALL)
+    searches.clear()  # the constructors' placeholder map
+    single.reset(seed=0)
+    batched.reset(seed=0)
+    assert single.distances is None
+    assert searches == []  # no search before y is asked for
+    first = single.high_level_observation()["instruction"]
+    again = single.high_level_observation()["instruction"]
+    np.testing.assert_array_equal(first, again)
+    assert first.sum() == 1
+    batched.high_level_observation(np.array([1]))
+    batched.high_level_observation(np.array([0, 1]))
+    assert len(searches) == 3  # one per episode: the single maze's, then copies 1 and 0
+    # At the goal the planner has nothing to say and is not counted as asked.
+    single.cell = single.goal
+    calls = single.planner_calls
+    assert single.high_level_observation()["instruction"].tolist() == [0, 0, 0, 0]
+    assert single.planner_calls == calls
+    batched.cells[0] = batched.goals[0]
+    assert batched.high_level_observation(np.array([0, 1]))["instruction"].sum(axis=1).tolist() == [0, 1]
+
+
+def test_the_eager_maze_refuses_lazy_requests_by_name() -> None:
+    eager = OracleMazeEnv(**SMALL)
+    eager.reset(seed=0)
+    with pytest.raises(RuntimeError, match=r"^the maze is eager \(lazy=False\): its observation holds the instruction"):
+        eager.high_level_observation()
+    batched = OracleMazeVectorEnv(2, **SMALL)
+    batched.reset(seed=0)
+    with pytest.raises(RuntimeError, match=r"^the maze is eager \(lazy=False\): its observation holds the instructions"):
+        batched.high_level_observation(np.array([0]))
+    with pytest.raises(ValueError, match="invalid action 4"):
+        eager.step(4)
+
+
 # ----------------------------------------------------------------------------- bad input
 class WrongShapeMaze(OracleMazeEnv):
     def high_level_observation(self) -> dict[str, np.ndarray]:
