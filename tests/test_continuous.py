@@ -1,5 +1,6 @@
 """Continuous (Box) actions: the joint action, the Gaussian actor on both paths, the bad input, a learning test."""
 
+import re
 from typing import Any
 
 import gymnasium as gym
@@ -115,28 +116,50 @@ def test_the_vec_env_acquisition_step_takes_box_actions_as_the_wrapper_does() ->
     assert np.all(obs_v["x"][:, -1] == np.clip(actions[:, 1], -2, 2))
 
 
+class HalfBounded(ReachTarget):
+    action_space = spaces.Box(np.array([-1.0], np.float32), np.array([np.inf], np.float32), dtype=np.float32)
+
+
 @pytest.mark.parametrize(
-    "make",
+    ("make", "who"),
     [
-        lambda: AcquisitionWrapper(Unbounded(), 0.5),
-        lambda: AcquisitionVecEnv(make_vec_env(Unbounded, n_envs=2), 0.5),
-        lambda: ActionNoiseWrapper(Unbounded(), 0.25),
-        lambda: BONN("BonnPolicy", Unbounded, acquisition_cost=0.5),
-        lambda: RPG("GruPolicy", Unbounded),
+        (lambda: AcquisitionWrapper(Unbounded(), 0.5), "AcquisitionWrapper"),
+        (lambda: AcquisitionVecEnv(make_vec_env(Unbounded, n_envs=2), 0.5), "AcquisitionVecEnv"),
+        (lambda: ActionNoiseWrapper(Unbounded(), 0.25), "ActionNoiseWrapper"),
+        (lambda: BONN("BonnPolicy", Unbounded, acquisition_cost=0.5), "AcquisitionVecEnv"),
+        (lambda: RPG("GruPolicy", Unbounded), "RPG"),
     ],
     ids=["wrapper", "vec-env", "noise", "bonn", "rpg"],
 )
-def test_a_box_with_infinite_bounds_is_refused_before_any_work(make) -> None:
-    with pytest.raises(ValueError, match=r"finite bounds on a Box action space, got low=\[-inf\], high=\[inf\]"):
+def test_a_box_with_infinite_bounds_is_refused_before_any_work(make, who: str) -> None:
+    message = (
+        f"{who} needs finite bounds on a Box action space, got low=[-inf], high=[inf]: the Gaussian actor's samples "
+        "are clipped into the bounds before the environment steps, and BONN's x carries the previous action within "
+        "them; declare the bounds the environment accepts"
+    )
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         make()
+
+
+def test_a_box_with_one_infinite_bound_is_refused_too() -> None:
+    with pytest.raises(
+        ValueError, match=r"^ActionNoiseWrapper needs finite bounds on a Box action space, got low=\[-1\.\], high=\[inf\]"
+    ):
+        ActionNoiseWrapper(HalfBounded(), 0.25)
 
 
 def test_a_box_of_more_than_one_axis_is_refused() -> None:
     class Square(ReachTarget):
         action_space = spaces.Box(-1.0, 1.0, (2, 2), dtype=np.float32)
 
-    for make in (lambda: AcquisitionWrapper(Square(), 0.5), lambda: RPG("GruPolicy", Square)):
-        with pytest.raises(ValueError, match=r"one axis, shape \(d,\); got shape \(2, 2\)"):
+    for make, who in (
+        (lambda: AcquisitionWrapper(Square(), 0.5), "AcquisitionWrapper"),
+        (lambda: ActionNoiseWrapper(Square(), 0.5), "ActionNoiseWrapper"),
+        (lambda: RPG("GruPolicy", Square), "RPG"),
+    ):
+        with pytest.raises(
+            ValueError, match=rf"^{who} takes a Box action space of one axis, shape \(d,\); got shape \(2, 2\)$"
+        ):
             make()
 
 
