@@ -300,3 +300,9 @@ def test_y_is_bought_once_on_its_own_step_and_paid_for() -> None:
     venv.step(np.array([[1, 1], [0, 1]]))
     with pytest.raises(RuntimeError, match="earlier step"):
         obs.acquire(np.array([0, 1]))
+    # One wrapped environment keeps the same account.
+    env = AcquisitionWrapper(OracleMazeEnv(lazy=True, **SMALL), 0.1, ["surroundings"])
+    obs, _ = env.reset(seed=0)
+    obs.acquire(1)
+    with pytest.raises(ValueError, match=r"y was acquired for copies \[0\] whose action has sigma = 0"):
+        env.step(np.array([0, 1]))

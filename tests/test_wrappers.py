@@ -233,3 +233,12 @@ def test_the_wrappers_name_themselves_and_record_their_arguments() -> None:
     remade = gym.make(wrapped.spec)
     assert (remade.max_acquisitions, remade.low_level, remade.acquisition_cost) == (4, [0, 2], 0.3)
     assert AcquisitionWrapper(DictEnv(), 0.1, exclude=["b"]).exclude == ["b"]
+    rooms = AcquisitionWrapper(gym.make("Rooms2x2-v0"), 0.1, low_level=["position"], exclude=["goal"])
+    assert rooms.spec.additional_wrappers[-1].kwargs["exclude"] == ["goal"]
+
+
+def test_the_wrapper_passes_the_reset_options_on() -> None:
+    env = AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, low_level=[0, 1, 2])
+    obs, _ = env.reset(seed=0, options={"low": 0.04, "high": 0.05})  # CartPole's bounds of its first state
+    state = np.concatenate([obs["x"][:3], obs["y"]])
+    assert ((state >= 0.04) & (state <= 0.05)).all()
