@@ -20,7 +20,11 @@ def test_the_wrapper_shows_the_budget_left_and_refuses_to_overspend() -> None:
     obs, *_ = env.step(np.array([1, 1]))
     assert (obs["x"][0], obs["can_acquire"][0]) == (0.0, 0.0)
     obs, *_ = env.step(np.array([0, 1]))  # not acquiring is still allowed
-    with pytest.raises(ValueError, match="budget of 2 was spent"):
+    with pytest.raises(
+        ValueError,
+        match=r"^an acquisition was asked for after the episode's budget of 2 was spent: "
+        r"the observation's 'can_acquire' is 0 there$",
+    ):
         env.step(np.array([1, 0]))
     obs, _ = env.reset()
     assert obs["can_acquire"] == 1.0  # a new episode, a new budget

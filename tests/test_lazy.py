@@ -255,7 +255,11 @@ def test_a_wrong_shape_from_the_lazy_method_is_named_at_its_first_call() -> None
 
 def test_bad_lazy_environments_are_refused_before_any_work() -> None:
     lazy_maze = gym.make("OracleMaze-v0", lazy=True, **SMALL)
-    with pytest.raises(ValueError, match=r"low_level keys \['instruction'\] are supplied by high_level_observation"):
+    with pytest.raises(
+        ValueError,
+        match=r"^low_level keys \['instruction'\] are supplied by high_level_observation\(\) on the steps that acquire "
+        r"only: they cannot be in x, which is seen at every step$",
+    ):
         AcquisitionWrapper(lazy_maze, 0.1, low_level=["instruction"])
 
     class NoMethod(gym.Env):
@@ -280,6 +284,17 @@ def test_bad_lazy_environments_are_refused_before_any_work() -> None:
 
     with pytest.raises(ValueError, match=r"the keys \['b'\] are in both"):
         AcquisitionWrapper(Overlap(), 0.1)
+
+    class Empty(NoMethod):
+        high_level_observation_space = gym.spaces.Dict({})
+
+        def high_level_observation(self) -> dict[str, np.ndarray]:
+            return {}
+
+    with pytest.raises(
+        ValueError, match=r"^high_level_observation_space is an empty Dict: a lazy environment supplies at least one key$"
+    ):
+        AcquisitionWrapper(Empty(), 0.1)
     # R-PG sees everything at every step: a lazy environment would hide y from it.
     with pytest.raises(ValueError, match="supplies y lazily"):
         RPG("GruPolicy", maker(lazy=True), n_envs=2, n_episodes=2)
@@ -295,10 +310,14 @@ def test_y_is_bought_once_on_its_own_step_and_paid_for() -> None:
     obs.acquire(np.array([1, 0]))
     with pytest.raises(RuntimeError, match=r"acquired already for copies \[0\]"):
         obs.acquire(np.array([1, 0]))
-    with pytest.raises(ValueError, match=r"y was acquired for copies \[0\] whose action has sigma = 0"):
+    with pytest.raises(
+        ValueError, match=r"^y was acquired for copies \[0\] whose action has sigma = 0: an acquired y is paid for$"
+    ):
         venv.step(np.array([[0, 1], [0, 1]]))
     venv.step(np.array([[1, 1], [0, 1]]))
-    with pytest.raises(RuntimeError, match="earlier step"):
+    with pytest.raises(
+        RuntimeError, match=r"^y was asked for on an observation of an earlier step: acquire on the latest one$"
+    ):
         obs.acquire(np.array([0, 1]))
     # One wrapped environment keeps the same account.
     env = AcquisitionWrapper(OracleMazeEnv(lazy=True, **SMALL), 0.1, ["surroundings"])
@@ -306,3 +325,41 @@ def test_y_is_bought_once_on_its_own_step_and_paid_for() -> None:
     obs.acquire(1)
     with pytest.raises(ValueError, match=r"y was acquired for copies \[0\] whose action has sigma = 0"):
         env.step(np.array([0, 1]))
+
+
+class ArrayMaze(OracleMazeEnv):
+    def high_level_observation(self) -> Any:
+        return np.zeros(4, dtype=np.int8)
+
+
+class OtherKeyMaze(OracleMazeEnv):
+    def high_level_observation(self) -> Any:
+        return {"plan": np.zeros(4, dtype=np.int8)}
+
+
+def test_a_lazy_method_that_returns_no_dict_or_other_keys_is_named() -> None:
+    for maze, got in ((ArrayMaze, "a ndarray"), (OtherKeyMaze, r"the keys \['plan'\]")):
+        env = AcquisitionWrapper(maze(lazy=True, **SMALL), 0.1, low_level=["surroundings"])
+        obs, _ = env.reset(seed=0)
+        with pytest.raises(
+            ValueError,
+            match=rf"^{maze.__name__}.high_level_observation\(\) returned {got}, where high_level_observation_space asks "
+            r"for the keys \['instruction'\]$",
+        ):
+            obs.acquire(1)
+    with pytest.raises(ValueError, match=r"^acquire takes one sigma per environment \(1\), got \(2,\)$"):
+        AcquisitionWrapper(OracleMazeEnv(lazy=True, **SMALL), 0.1, ["surroundings"]).reset(seed=0)[0].acquire(np.ones(2))
+
+
+def test_a_lazy_observation_pickles_as_a_plain_dict_of_its_values() -> None:
+    import pickle
+
+    env = AcquisitionWrapper(OracleMazeEnv(lazy=True, **SMALL), 0.1, ["surroundings"])
+    obs, _ = env.reset(seed=0)
+    obs.acquire(1)
+    back = pickle.loads(pickle.dumps(obs))
+    assert type(back) is dict
+    assert back.keys() == obs.keys()
+    for key in obs:
+        np.testing.assert_array_equal(back[key], obs[key])
+    assert back["y"].sum() == 1  # the instruction bought

@@ -64,6 +64,21 @@ def test_the_vec_env_acquisition_step_refuses_bad_input() -> None:
         AcquisitionVecEnv(make_vec_env("CartPole-v1", n_envs=2), -1.0)
 
 
+def test_the_joint_action_takes_whole_floats_and_refuses_fractions() -> None:
+    venv = AcquisitionVecEnv(make_vec_env("CartPole-v1", n_envs=2), 0.5)
+    venv.reset()
+    _, _, _, infos = venv.step(np.array([[1.0, 0.0], [0.0, 1.0]]))  # a float array of whole numbers, as some callers hand out
+    assert [info["acquired"] for info in infos] == [1, 0]
+    with pytest.raises(ValueError, match=r"^the actions must be \(sigma, a\) integer pairs of shape \(n, 2\)"):
+        venv.step(np.array([[0.5, 1.0], [0.0, 1.0]]))
+    sigma, env_actions, previous = venv.joint.split(np.array([[1, 1], [0, 0]]))
+    assert (sigma.dtype, env_actions.dtype, previous.dtype) == (np.int64, np.int64, np.float32)
+    box = AcquisitionVecEnv(make_vec_env("Pendulum-v1", n_envs=2), 0.5)
+    sigma, env_actions, previous = box.joint.split(np.array([[0.7, 3.0], [0.2, -1.0]]))
+    assert (sigma.tolist(), env_actions.tolist(), previous.tolist()) == ([1, 0], [[2.0], [-1.0]], [[2.0], [-1.0]])
+    assert (sigma.dtype, env_actions.dtype, previous.dtype) == (np.int64, np.float32, np.float32)
+
+
 def sync(env_id: str, n: int, mode: AutoresetMode = AutoresetMode.SAME_STEP) -> gym.vector.VectorEnv:
     return gym.make_vec(env_id, num_envs=n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode})
 
