@@ -69,3 +69,26 @@ def test_no_episode_exceeds_its_budget_in_training_or_evaluation(fast: bool) -> 
     assert spent.any()
     result = evaluate(model, "CartPole-v1", n_eval_episodes=8, seed=0)
     assert result["acquisitions_mean"] <= 2
+
+
+def test_a_budget_of_zero_is_taken_and_every_observation_is_float32_within_its_space() -> None:
+    # A budget of 0 is a legal setting (the agent never looks); -1 and True are not.
+    never = AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, max_acquisitions=0)
+    obs, _ = never.reset(seed=0)
+    assert (obs["x"][0], obs["can_acquire"][0]) == (0.0, 0.0)
+    for bad in (-1, True, 1.5):
+        with pytest.raises(ValueError, match=r"^max_acquisitions is a number of acquisitions per episode, an integer >= 0"):
+            AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, max_acquisitions=bad)
+    # The split's arrays are float32, inside the declared spaces, for one environment and a VecEnv.
+    env = AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, low_level=[0, 2], max_acquisitions=3)
+    venv = AcquisitionVecEnv(make_vec_env("CartPole-v1", n_envs=2), 0.5, [0, 2], max_acquisitions=3)
+    obs, _ = env.reset(seed=0)
+    batch = venv.reset()
+    for _ in range(3):
+        assert all(obs[k].dtype == np.float32 and batch[k].dtype == np.float32 for k in obs)
+        assert env.observation_space.contains(obs)
+        assert all(venv.observation_space.contains({k: v[i] for k, v in batch.items()}) for i in range(2))
+        obs, *_ = env.step(np.array([1, 0]))
+        batch, *_ = venv.step(np.array([[1, 0], [0, 1]]))
+    assert env.observation_space["can_acquire"] == gym.spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
+    assert obs["x"][2] == 0.0  # after the two kept values, the fraction left: 3 of 3 spent
