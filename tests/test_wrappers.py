@@ -162,20 +162,62 @@ def test_check_env(make, low_level) -> None:
 @pytest.mark.parametrize(
     ("env", "kwargs", "error", "match"),
     [
-        (lambda: DictEnv(action_space=spaces.MultiBinary(2)), {}, TypeError, "Discrete or a Box action space"),
+        (
+            lambda: DictEnv(action_space=spaces.MultiBinary(2)),
+            {},
+            TypeError,
+            r"^AcquisitionWrapper needs a Discrete or a Box action space, got MultiBinary\(2\): "
+            r"the acquisition decision is joined to the action$",
+        ),
         (lambda: gym.make("CartPole-v1"), {"acquisition_cost": -1.0}, ValueError, ">= 0"),
         (lambda: gym.make("CartPole-v1"), {"acquisition_cost": float("nan")}, ValueError, "finite"),
-        (lambda: gym.make("CartPole-v1"), {"low_level": [4]}, IndexError, "out of range"),
-        (lambda: gym.make("CartPole-v1"), {"low_level": [0, 1, 2, 3]}, ValueError, "nothing is left"),
-        (lambda: gym.make("CartPole-v1"), {"low_level": ["a"]}, TypeError, "must be indices"),
+        (
+            lambda: gym.make("CartPole-v1"),
+            {"low_level": [4]},
+            IndexError,
+            r"^low_level indices \[4\] are out of range for an observation of size 4$",
+        ),
+        (
+            lambda: gym.make("CartPole-v1"),
+            {"low_level": [0, 1, 2, 3]},
+            ValueError,
+            "^low_level takes every index: nothing is left for the high-level observation y$",
+        ),
+        (lambda: gym.make("CartPole-v1"), {"low_level": [1, -3]}, ValueError, r"^low_level has repeated indices: \[1, -3\]$"),
+        (
+            lambda: gym.make("CartPole-v1"),
+            {"low_level": ["a"]},
+            TypeError,
+            r"^low_level for a Box observation must be indices, got \['a'\]$",
+        ),
         (DictEnv, {"low_level": ["z"]}, KeyError, "not in the observation space"),
-        (lambda: DictEnv(nested=True), {}, ValueError, "nested"),
+        (DictEnv, {"low_level": ["a", "a"]}, ValueError, r"^low_level has repeated keys: \['a', 'a'\]$"),
+        (
+            DictEnv,
+            {"low_level": ["a", "b"]},
+            ValueError,
+            "^low_level takes every key: nothing is left for the high-level observation y$",
+        ),
+        (
+            lambda: DictEnv(nested=True),
+            {},
+            ValueError,
+            r"^nested observation spaces are not supported: key 'b' is a Dict \(leave it out with exclude=\['b'\]\)$",
+        ),
     ],
 )
 def test_bad_input(env, kwargs, error, match) -> None:
     kwargs = {"acquisition_cost": 0.5, **kwargs}
     with pytest.raises(error, match=match):
         AcquisitionWrapper(env(), **kwargs)
+
+
+def test_a_negative_index_counts_from_the_end() -> None:
+    ends = AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, low_level=[-4, -1])  # position and angular velocity
+    obs, _ = ends.reset(seed=0)
+    raw, _ = gym.make("CartPole-v1").reset(seed=0)
+    np.testing.assert_array_equal(obs["x"][:2], raw[[0, 3]])
+    np.testing.assert_array_equal(obs["y"], raw[[1, 2]])
 
 
 @pytest.mark.parametrize("action", [(2, 0), (-1, 0), (1, 2), (0, -1)])
