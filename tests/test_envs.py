@@ -233,6 +233,25 @@ def test_action_noise_reaches_the_environment() -> None:
     assert abs(other - 0.75 * epsilon) < 4 * np.sqrt(0.75 * epsilon * (1 - 0.75 * epsilon) / n)
 
 
+class Shifted(Recorder):
+    """:class:`Recorder` with three actions numbered from -1 (``Discrete(3, start=-1)``)."""
+
+    action_space = gym.spaces.Discrete(3, start=-1)
+
+
+def test_action_noise_keeps_a_discrete_space_that_starts_elsewhere() -> None:
+    quiet, loud = ActionNoiseWrapper(Shifted(), 0.0), ActionNoiseWrapper(Shifted(), 1.0)
+    quiet.reset(seed=0)
+    loud.reset(seed=0)
+    for action in (-1, 0, 1, 1, -1):
+        quiet.step(action)
+        loud.step(0)
+    assert quiet.unwrapped.received == [-1, 0, 1, 1, -1]
+    for _ in range(100):
+        loud.step(0)
+    assert set(loud.unwrapped.received) == {-1, 0, 1}  # drawn from the whole space, not from 0..2
+
+
 @pytest.mark.parametrize("epsilon", [0.1, 0.25])
 def test_action_noise_rate(epsilon: float) -> None:
     n = 4000

@@ -228,44 +228,10 @@ def test_an_action_outside_the_joint_space_is_refused(action) -> None:
         env.step(np.array(action))
 
 
-class Shifted(gym.Env):
-    """Three actions numbered from -1 (``Discrete(3, start=-1)``), and a record of the ones the environment is given."""
-
-    observation_space = spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
-    action_space = spaces.Discrete(3, start=-1)
-
-    def __init__(self) -> None:
-        self.received: list[int] = []
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        return np.zeros(1, dtype=np.float32), {}
-
-    def step(self, action):
-        self.received.append(int(action))
-        return np.zeros(1, dtype=np.float32), 0.0, False, False, {}
-
-
-def test_action_noise_keeps_a_discrete_space_that_starts_elsewhere() -> None:
-    quiet, loud = ActionNoiseWrapper(Shifted(), 0.0), ActionNoiseWrapper(Shifted(), 1.0)
-    quiet.reset(seed=0)
-    loud.reset(seed=0)
-    for action in (-1, 0, 1, 1, -1):
-        quiet.step(action)
-        loud.step(0)
-    assert quiet.unwrapped.received == [-1, 0, 1, 1, -1]
-    for _ in range(100):
-        loud.step(0)
-    assert set(loud.unwrapped.received) == {-1, 0, 1}  # drawn from the whole space, not from 0..2
-
-
 def test_the_wrappers_name_themselves_and_record_their_arguments() -> None:
-    class Binary(Shifted):
-        action_space = spaces.MultiBinary(2)
-
     for wrapper in (AcquisitionWrapper, ActionNoiseWrapper):
         with pytest.raises(TypeError, match=f"^{wrapper.__name__} needs a Discrete or a Box action space, got MultiBinary"):
-            wrapper(Binary(), 0.1)
+            wrapper(DictEnv(action_space=spaces.MultiBinary(2)), 0.1)
     # gymnasium rebuilds a wrapped environment from its spec with the recorded arguments.
     noisy = ActionNoiseWrapper(gym.make("CartPole-v1"), 0.25)
     assert noisy.spec.additional_wrappers[-1].kwargs == {"epsilon": 0.25}

@@ -177,11 +177,9 @@ class BatchedVecMonitor(VecMonitor):
     environments' step.
 
     :param venv: the environments.
-    :param kwargs: ``VecMonitor``'s keywords (``filename``, ``info_keywords``).
+    :param filename: ``VecMonitor``'s monitor file.
+    :param info_keywords: ``VecMonitor``'s extra keys of ``info`` to record.
     """
-
-    def __init__(self, venv: VecEnv, **kwargs: Any) -> None:
-        super().__init__(venv, **kwargs)
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
