@@ -130,15 +130,17 @@ def test_a_stopped_sweep_started_again_trains_only_the_runs_left(tmp_path: Path)
     with pytest.raises(SweepInterrupted, match="runs not finished"):
         run_sweep(specs, results, log=first.append)
     written = read_results(results)
-    assert len(written) == 2
+    # Two trials run at once, so the one beside the second may end before the stop reaches it.
+    done = len(written)
+    assert done in (2, 3)
     again: list[str] = []
     rows = run_sweep(specs, results, log=again.append)
-    assert again[0].startswith("2 of 4 runs already")
+    assert again[0].startswith(f"{done} of 4 runs already")
     assert any(line.startswith("resuming Ray's experiment") for line in again)
     trained = [line for line in again if line.startswith("[")]
-    assert [line.split("]")[0] for line in trained] == ["[3/4", "[4/4"]
+    assert [line.split("]")[0] for line in trained] == [f"[{n}/4" for n in range(done + 1, 5)]
     assert sorted(int(r["seed"]) for r in rows) == [0, 1, 2, 3]
-    assert read_results(results)[:2] == written  # the first two untouched
+    assert read_results(results)[:done] == written  # the rows written first untouched
 
 
 def test_a_trial_with_a_bad_hyperparameter_fails_and_the_others_finish(tmp_path: Path) -> None:
