@@ -185,54 +185,102 @@ class GruCell:
         """
         return linear(x, self.weight_ih, self.bias_ih)
 
-    def forward(self, gi: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    def forward(
+        self, gi: np.ndarray, h: np.ndarray, cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """
-        ``h'`` from the input part ``gi`` and ``h``, and what the backward pass needs.
+        ``h'`` from the input part ``gi`` and ``h``, and what the backward pass needs: the gates
+        ``(r, z)`` ``(2, n, H)``, ``r (W_hn h + b_hn)`` and ``n`` ``(n, H)`` each.
 
         :param gi: ``(n, 3 H)``.
         :param h: ``(n, H)``.
+        :param cache: arrays of those shapes to write them into (views of a whole sequence's
+            arrays in the update, so that its backward pass finds them without a copy); ``None``: new ones.
         """
-        size = self.size
+        size, batch = self.size, len(h)
+        if cache is None:
+            cache = (np.empty((2, batch, size), gi.dtype), *(np.empty((batch, size), gi.dtype) for _ in range(2)))
+        rz, r_gh_n, n = cache
         gh = linear(h, self.weight_hh, self.bias_hh)
-        rz = sigmoid(gi[:, : 2 * size] + gh[:, : 2 * size])
-        r, z = rz[:, :size], rz[:, size:]
-        gh_n = gh[:, 2 * size :]
-        n = np.tanh(gi[:, 2 * size :] + r * gh_n)
-        return n + z * (h - n), (h, r, z, n, gh_n)
+        # The gates side by side in the last axis of gi and gh, one above the other in the cache.
+        np.add(_gates(gi[:, : 2 * size], batch, size), _gates(gh[:, : 2 * size], batch, size), out=rz)
+        rz *= 0.5  # sigmoid(x) = 0.5 + 0.5 tanh(x / 2), as :func:`sigmoid`, in place
+        np.tanh(rz, out=rz)
+        rz *= 0.5
+        rz += 0.5
+        r, z = rz
+        np.multiply(r, gh[:, 2 * size :], out=r_gh_n)
+        np.add(gi[:, 2 * size :], r_gh_n, out=n)
+        np.tanh(n, out=n)
+        return n + z * (h - n), cache
 
-    def backward(self, grad: np.ndarray, cache: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def backward(
+        self,
+        grad_out: np.ndarray,
+        keep: np.ndarray | None,
+        h_prev: np.ndarray,
+        cache: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """
-        The gradients of the step's input part, of its hidden part ``W_h h + b_h`` and of ``h``
-        from that of ``h'``. Those of ``W_hh`` and ``b_hh`` follow from the hidden part's
-        (:meth:`weight_grads`), for a whole sequence at once.
+        BPTT through a sequence of steps ``h_t = keep_t h'_t + (1 - keep_t) (...)``, ``h'_t`` this
+        cell's step from ``h_{t-1}``: the gradients of the input parts, of ``W_hh`` and ``b_hh``,
+        and of each ``h_t`` from every step after it.
 
-        :param grad: the gradient of ``h'``, ``(n, H)``.
-        :param cache: what :meth:`forward` returned beside ``h'``.
-        :return: the gradients of ``gi`` ``(n, 3 H)``, of ``gh`` ``(n, 3 H)`` and of ``h`` ``(n, H)``.
-        """
-        h, r, z, n, gh_n = cache
-        d_n = grad * (1.0 - z) * (1.0 - n * n)
-        d_z = grad * (h - n) * z * (1.0 - z)
-        d_r = d_n * gh_n * r * (1.0 - r)
-        d_gi = np.concatenate([d_r, d_z, d_n], axis=-1)
-        d_gh = np.concatenate([d_r, d_z, d_n * r], axis=-1)
-        return d_gi, d_gh, grad * z + d_gh @ self.weight_hh
+        What the steps' gates contribute to the gradients does not depend on the gradient that
+        flows back, so it is computed once for the whole sequence; the loop over time keeps only
+        the products that carry the gradient from ``h_t`` to ``h_{t-1}``.
 
-    @staticmethod
-    def weight_grads(d_gh: np.ndarray, caches: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, np.ndarray]:
+        :param grad_out: the gradients of the ``h_t`` from outside the recurrence, ``(T, n, H)``.
+        :param keep: 1 where ``h_t`` is the cell's step, 0 where it is replaced, ``(T, n, 1)``;
+            ``None``: the cell's step everywhere.
+        :param h_prev: the steps' ``h`` (``h_{t-1}``), ``(T, n, H)``.
+        :param cache: what :meth:`forward` wrote at each step, stacked: ``(2, T, n, H)``,
+            ``(T, n, H)``, ``(T, n, H)``.
+        :return: the gradients of the input parts ``(T, n, 3 H)``, of ``W_hh`` ``(3 H, H)``, of
+            ``b_hh`` ``(3 H,)``, and the whole gradients of the ``h_t`` ``(T, n, H)``.
         """
-        The gradients of ``W_hh`` and ``b_hh`` over a sequence: ``sum_t d_gh_t^T h_t`` and
-        ``sum_t d_gh_t``, one product over every step instead of one per step.
-
-        :param d_gh: the hidden parts' gradients, ``(T, n, 3 H)``.
-        :param caches: the steps' caches, in order.
-        """
-        h = np.stack([cache[0] for cache in caches])
-        flat = d_gh.reshape(-1, d_gh.shape[-1])
+        (r, z), r_gh_n, n = cache
+        horizon, batch, size = grad_out.shape
+        # The derivatives of h' with respect to the gates' pre-activations, in torch's order
+        # (r, z, n): for the input part's n that of tanh's argument, for the hidden part's r times it.
+        one_minus_z = 1.0 - z
+        d_n = 1.0 - n * n
+        d_n *= one_minus_z
+        planes = np.empty((3, horizon, batch, size), dtype=grad_out.dtype)
+        np.multiply(d_n, r_gh_n, out=planes[0])
+        planes[0] *= 1.0 - r
+        np.subtract(h_prev, n, out=planes[1])
+        planes[1] *= z
+        planes[1] *= one_minus_z
+        np.multiply(d_n, r, out=planes[2])
+        coef = np.ascontiguousarray(planes.transpose(1, 2, 0, 3))  # (T, n, 3, H): a step's row whole
+        grad = np.empty_like(grad_out)  # into h_t, by every path
+        d_step = grad if keep is None else np.empty_like(grad_out)  # into h'_t
+        d_gh = np.empty_like(coef)
+        d_h = np.zeros((batch, size), dtype=grad_out.dtype)  # into h_t from the steps after t
+        for t in range(horizon - 1, -1, -1):
+            g = np.add(grad_out[t], d_h, out=grad[t])
+            if keep is not None:
+                g = np.multiply(g, keep[t], out=d_step[t])
+            step = np.multiply(g[:, None, :], coef[t], out=d_gh[t]).reshape(batch, 3 * size)
+            d_h = g * z[t] + step @ self.weight_hh
+        d_gi = d_gh.copy()
+        np.multiply(d_step, d_n, out=d_gi[:, :, 2])
         # Through torch, which keeps to its own thread setting: a product this long would start
         # numpy's BLAS threads, which spin on a core the other runs need.
-        weight = (th.from_numpy(flat).T @ th.from_numpy(h.reshape(-1, h.shape[-1]))).numpy()
-        return weight, flat.sum(axis=0)
+        flat = th.from_numpy(d_gh.reshape(-1, 3 * size))
+        d_w = (flat.T @ th.from_numpy(h_prev.reshape(-1, size))).numpy()
+        return d_gi.reshape(horizon, batch, 3 * size), d_w, flat.sum(dim=0).numpy(), grad
+
+
+def _gates(part: np.ndarray, batch: int, size: int) -> np.ndarray:
+    """``(n, 2 H)`` gate pre-activations side by side seen as ``(2, n, H)``, one above the other (a view).
+
+    :param part: the ``r`` and ``z`` columns of an input or hidden part.
+    :param batch: ``n``.
+    :param size: ``H``.
+    """
+    return part.reshape(batch, 2, size).transpose(1, 0, 2)
 
 
 class _Recurrence(th.autograd.Function):
@@ -256,32 +304,23 @@ class _Recurrence(th.autograd.Function):
         gi = as_array(gi_act)
         opts = as_array(options)
         horizon, batch = s.shape[:2]
-        h = np.zeros((batch, actor.size), dtype=gi.dtype)
-        out = np.empty((horizon, batch, actor.size), dtype=gi.dtype)
-        caches = []
+        shape, dtype = (horizon, batch, actor.size), gi.dtype
+        # Where each step's h comes from and what its backward pass needs, one array each.
+        h_prev = np.zeros((horizon + 1, *shape[1:]), dtype=dtype)
+        cache = (np.empty((2, *shape), dtype=dtype), np.empty(shape, dtype=dtype), np.empty(shape, dtype=dtype))
         for t in range(horizon):
-            h_act, cache = actor.forward(gi[t], h)
-            h = np.where(s[t], opts[t], h_act)
-            out[t] = h
-            caches.append(cache)
-        ctx.caches, ctx.actor, ctx.s = caches, actor, s
-        return th.from_numpy(out)
+            h_act, _ = actor.forward(gi[t], h_prev[t], (cache[0][:, t], cache[1][t], cache[2][t]))
+            np.copyto(h_prev[t + 1], np.where(s[t], opts[t], h_act))
+        ctx.actor, ctx.s, ctx.h_prev, ctx.cache = actor, s, h_prev[:-1], cache
+        return th.from_numpy(h_prev[1:])
 
     @staticmethod
     def backward(ctx: Any, grad_h: th.Tensor) -> tuple[Any, ...]:  # type: ignore[override]
-        actor, s, caches = ctx.actor, ctx.s, ctx.caches
-        g_out = as_array(grad_h)
-        horizon, batch, size = g_out.shape
-        d_gi_act = np.empty((horizon, batch, 3 * size), dtype=g_out.dtype)
-        d_gh_act = np.empty_like(d_gi_act)
-        d_options = np.empty((horizon, batch, size), dtype=g_out.dtype)
-        d_h = np.zeros((batch, size), dtype=g_out.dtype)  # into h_t from the steps after t
-        for t in range(horizon - 1, -1, -1):
-            g = g_out[t] + d_h
-            # h_t = where(s, o_t, h_act): where() passes the gradient to the branch it selected.
-            d_options[t] = np.where(s[t], g, 0.0)
-            d_gi_act[t], d_gh_act[t], d_h = actor.backward(np.where(s[t], 0.0, g), caches[t])
-        d_w_act, d_b_act = actor.weight_grads(d_gh_act, caches)
+        s, g_out = ctx.s, as_array(grad_h)
+        # h_t = where(s, o_t, h_act): where() passes the gradient to the branch it selected.
+        keep = (~s).astype(g_out.dtype) if s.any() else None
+        d_gi_act, d_w_act, d_b_act, grad = ctx.actor.backward(g_out, keep, ctx.h_prev, ctx.cache)
+        d_options = grad * s
         return (
             None,
             th.from_numpy(d_gi_act),
