@@ -167,6 +167,7 @@ def test_shipped_hyperparams_cover_cartpole() -> None:
     assert lambda05["n_envs"] == 8
     fast = load_hyperparams("bonn", "CartPole-v0", epsilon=0.0)
     assert (fast["n_timesteps"], fast["n_envs"], fast["n_episodes"], fast["learning_rate"](0.6)) == (1.6e7, 128, 128, 0.06)
+    assert fast["policy_kwargs"] == {"n_x": 5, "n_y": 5, "n_gru": 8, "option_model": "gru"}  # a state of 8 there
     assert bonn["policy_kwargs"] == {"n_x": 5, "n_y": 5, "n_gru": 5, "option_model": "gru"}
     lambda1 = {eps: load_hyperparams("bonn", "CartPole-v0", epsilon=eps, acquisition_cost=1.0) for eps in (0.0, 0.25)}
     # The later variant overrides the earlier at epsilon 0 only: lambda reaches 1 at 2.25 M in both.

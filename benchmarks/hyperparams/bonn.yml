@@ -39,12 +39,14 @@ CartPole-v0:
     # The fast path's batch at epsilon 0: 128 batched environments and 128 episodes an update
     # (each environment records one), 16 M steps, the rate held at 0.06 for the first half. Seed 0:
     # 200.0 at 5.4% obs; 64 episodes an update gave 199.2 at 6.2% in 8 M steps and 200.0 at 4.5% in
-    # 12 M, a third slower (benchmarks/TUNING.md).
+    # 12 M, a third slower (benchmarks/TUNING.md). A state of 8 for 5: 199.4 at 5.2% on the 5 seeds
+    # against 199.3 at 6.0%, the seeds whose gate settled at 10% looking at 5-6% (benchmarks/TUNING.md).
     - when: {acquisition_cost: 0.5, epsilon: 0.0}
       n_envs: 128
       n_episodes: 128
       n_timesteps: !!float 1.6e7
       learning_rate: lin_0.06_from_0.5
+      policy_kwargs: "dict(n_gru=8)"
     # At lambda 1 and epsilon 0.25 the same 8 M steps (lambda at 1 by the same 2.25 M) gave 168.2
     # at 18% on the 5 seeds against the 4.5 M steps' 166.3 at 18%, the deterministic policy 170.6
     # against 172.3: no gain for 1.8 times the steps, so the 4.5 M steps stay (benchmarks/TUNING.md).
