@@ -3,9 +3,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_bonn  # noqa: F401  (registers the environments)
 from sb3_bonn import AcquisitionWrapper, ActionNoiseWrapper
+from sb3_bonn.common.vec_env import AcquisitionVecEnv
 from sb3_bonn.zoo import make_env_source
 from sb3_bonn_envs import (
     CONFIGURATIONS,
@@ -250,6 +252,22 @@ def test_action_noise_keeps_a_discrete_space_that_starts_elsewhere() -> None:
     for _ in range(100):
         loud.step(0)
     assert set(loud.unwrapped.received) == {-1, 0, 1}  # drawn from the whole space, not from 0..2
+
+
+def test_a_joint_action_reaches_a_space_that_starts_elsewhere_from_its_start() -> None:
+    # The joint action's a counts from 0, as MultiDiscrete([2, 3]) does; the environment gets a + start,
+    # and the next x the one-hot of a.
+    single = AcquisitionWrapper(Shifted(), 0.5)
+    batched = AcquisitionVecEnv(DummyVecEnv([Shifted, Shifted]), 0.5)
+    assert single.action_space == batched.action_space == gym.spaces.MultiDiscrete([2, 3])
+    single.reset(seed=0)
+    batched.reset()
+    for a in (0, 2, 1):
+        x = single.step(np.array([0, a]))[0]["x"]
+        np.testing.assert_array_equal(x[-3:], np.eye(3)[a])
+        np.testing.assert_array_equal(batched.step(np.array([[0, a], [1, 2 - a]]))[0]["x"][:, -3:], np.eye(3)[[a, 2 - a]])
+    assert single.unwrapped.received == [-1, 1, 0]
+    assert [env.unwrapped.received for env in batched.envs] == [[-1, 1, 0], [1, -1, 0]]
 
 
 @pytest.mark.parametrize("epsilon", [0.1, 0.25])

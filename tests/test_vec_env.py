@@ -71,8 +71,13 @@ def test_the_joint_action_takes_whole_floats_and_refuses_fractions() -> None:
     assert [info["acquired"] for info in infos] == [1, 0]
     with pytest.raises(ValueError, match=r"^the actions must be \(sigma, a\) integer pairs of shape \(n, 2\)"):
         venv.step(np.array([[0.5, 1.0], [0.0, 1.0]]))
+    three = r"^the actions must be \(sigma, a\) integer pairs of shape \(n, 2\), got \[\[0, 1, 0\]"
+    with pytest.raises(ValueError, match=three):
+        venv.step(np.array([[0, 1, 0], [0, 1, 0]]))  # a row per copy, but three columns
     sigma, env_actions, previous = venv.joint.split(np.array([[1, 1], [0, 0]]))
     assert (sigma.dtype, env_actions.dtype, previous.dtype) == (np.int64, np.int64, np.float32)
+    empty = venv.joint.split(np.zeros((0, 2), np.int64))  # no rows: nothing to check, nothing refused
+    assert [part.shape for part in empty] == [(0,), (0,), (0, 2)]
     box = AcquisitionVecEnv(make_vec_env("Pendulum-v1", n_envs=2), 0.5)
     sigma, env_actions, previous = box.joint.split(np.array([[0.7, 3.0], [0.2, -1.0]]))
     assert (sigma.tolist(), env_actions.tolist(), previous.tolist()) == ([1, 0], [[2.0], [-1.0]], [[2.0], [-1.0]])

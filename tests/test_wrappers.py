@@ -4,8 +4,10 @@ import pytest
 from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_bonn import AcquisitionWrapper, ActionNoiseWrapper
+from sb3_bonn.common.vec_env import AcquisitionVecEnv
 
 
 class DictEnv(gym.Env):
@@ -95,8 +97,23 @@ _PARTS = {
     "bits": spaces.MultiBinary(4),
     "grid_bits": spaces.MultiBinary([2, 2]),
     "choice": spaces.Discrete(3, start=1),
-    "choices": spaces.MultiDiscrete([2, 3]),
+    "choices": spaces.MultiDiscrete([2, 3], start=[1, -1]),
 }
+
+
+def flattened_split(space: spaces.Space, low_level, last, step: int) -> tuple[np.ndarray, np.ndarray]:
+    """x and y as gymnasium would flatten ``last``, float32, x ending with the previous action (0, then ``step - 1``'s)."""
+    if isinstance(space, spaces.Dict):
+        x_keys = low_level or []
+        y_keys = [k for k in space.spaces if k not in x_keys]
+        x_want = [spaces.flatten(space[k], last[k]) for k in x_keys]
+        y_want = np.concatenate([spaces.flatten(space[k], last[k]) for k in y_keys])
+    else:
+        flat = spaces.flatten(space, last)
+        x_idx = np.asarray(low_level or [], dtype=np.int64)
+        x_want, y_want = [flat[x_idx]], np.delete(flat, x_idx)
+    prev = np.eye(2, dtype=np.float32)[(step - 1) % 2] if step else np.zeros(2, np.float32)
+    return np.concatenate([*x_want, prev]).astype(np.float32), y_want.astype(np.float32)
 
 
 @pytest.mark.parametrize(
@@ -115,22 +132,30 @@ def test_split_matches_gymnasium_flatten(space, low_level) -> None:
     base = env.unwrapped
     obs, _ = env.reset(seed=3)
     for step in range(3):
-        if isinstance(space, spaces.Dict):
-            x_keys = low_level or []
-            y_keys = [k for k in space.spaces if k not in x_keys]
-            x_want = [spaces.flatten(space[k], base.last[k]) for k in x_keys]
-            y_want = np.concatenate([spaces.flatten(space[k], base.last[k]) for k in y_keys])
-        else:
-            flat = spaces.flatten(space, base.last)
-            x_idx = np.asarray(low_level or [], dtype=np.int64)
-            x_want, y_want = [flat[x_idx]], np.delete(flat, x_idx)
-        prev = np.eye(2, dtype=np.float32)[step - 1] if step else np.zeros(2, np.float32)
-        x_want = np.concatenate([*x_want, prev]).astype(np.float32)
+        x_want, y_want = flattened_split(space, low_level, base.last, step)
         assert obs["x"].dtype == obs["y"].dtype == np.float32
         np.testing.assert_array_equal(obs["x"], x_want)
-        np.testing.assert_array_equal(obs["y"], y_want.astype(np.float32))
+        np.testing.assert_array_equal(obs["y"], y_want)
         assert env.observation_space.contains(obs)
         obs = env.step(np.array([0, step % 2]))[0]
+
+
+@pytest.mark.parametrize(
+    ("space", "low_level"),
+    [(spaces.Dict(_PARTS), ["grid", "choices"]), (spaces.Dict(_PARTS), None), (spaces.Box(-1, 1, (2, 3), np.float64), [5, 0])],
+)
+def test_the_vec_env_splits_every_copy_as_gymnasium_flattens_it(space, low_level) -> None:
+    # The copies' axis stays in front of each part's flattening: a 2-D Box, one-hots of several choices.
+    venv = AcquisitionVecEnv(DummyVecEnv([lambda: SampledEnv(space)] * 3), 0.5, low_level)
+    venv.seed(3)
+    obs = venv.reset()
+    for step in range(3):
+        for i, env in enumerate(venv.envs):
+            x_want, y_want = flattened_split(space, low_level, env.unwrapped.last, step)
+            np.testing.assert_array_equal(obs["x"][i], x_want)
+            np.testing.assert_array_equal(obs["y"][i], y_want)
+        assert (obs["x"].shape, obs["y"].shape) == ((3, len(x_want)), (3, len(y_want)))
+        obs = venv.step(np.array([[0, step % 2]] * 3))[0]
 
 
 def test_terminated_and_truncated_pass_through() -> None:
