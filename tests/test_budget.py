@@ -76,6 +76,8 @@ def test_a_budget_of_zero_is_taken_and_every_observation_is_float32_within_its_s
     never = AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, max_acquisitions=0)
     obs, _ = never.reset(seed=0)
     assert (obs["x"][0], obs["can_acquire"][0]) == (0.0, 0.0)
+    once = AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, max_acquisitions=1)
+    assert once.reset(seed=0)[0]["x"][0] == 1.0  # the one acquisition left: the whole budget
     for bad in (-1, True, 1.5):
         with pytest.raises(ValueError, match=r"^max_acquisitions is a number of acquisitions per episode, an integer >= 0"):
             AcquisitionWrapper(gym.make("CartPole-v1"), 0.5, max_acquisitions=bad)
@@ -91,4 +93,5 @@ def test_a_budget_of_zero_is_taken_and_every_observation_is_float32_within_its_s
         obs, *_ = env.step(np.array([1, 0]))
         batch, *_ = venv.step(np.array([[1, 0], [0, 1]]))
     assert env.observation_space["can_acquire"] == gym.spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
+    assert (env.observation_space["x"].low[2], env.observation_space["x"].high[2]) == (0.0, 1.0)  # the fraction left
     assert obs["x"][2] == 0.0  # after the two kept values, the fraction left: 3 of 3 spent

@@ -86,6 +86,25 @@ def test_the_joint_action_of_a_box_thresholds_sigma_clips_a_and_feeds_its_value_
         env.step(np.array([1.0], dtype=np.float32))
 
 
+class OneSided(ReachTarget):
+    """A Box whose bounds leave 0 out on both sides: [0.5, 0.8] and [-3, -1]."""
+
+    action_space = spaces.Box(np.array([0.5, -3.0], np.float32), np.array([0.8, -1.0], np.float32), dtype=np.float32)
+
+
+def test_the_previous_action_part_of_x_spans_the_box_and_the_blank() -> None:
+    # x starts an episode with zeros, then holds the clipped action: its bounds span both, and no more.
+    env = AcquisitionWrapper(OneSided(), acquisition_cost=0.5)
+    previous = env.observation_space["x"]
+    np.testing.assert_array_equal(previous.low, [0.0, -3.0])
+    np.testing.assert_array_equal(previous.high, np.array([0.8, 0.0], np.float32))
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    obs = env.step(np.array([1.0, 0.6, -9.0], np.float32))[0]
+    np.testing.assert_array_equal(obs["x"], np.array([0.6, -3.0], np.float32))
+    assert env.observation_space.contains(obs)
+
+
 def test_the_vec_env_acquisition_step_takes_box_actions_as_the_wrapper_does() -> None:
     n = 3
     by_wrapper = make_vec_env("Pendulum-v1", n_envs=n, seed=7, wrapper_class=AcquisitionWrapper,

@@ -123,6 +123,8 @@ def test_an_image_y_is_kept_as_it_is_and_excluded_keys_are_left_out() -> None:
 def test_a_key_that_cannot_be_flattened_is_named_with_the_way_to_leave_it_out() -> None:
     with pytest.raises(TypeError, match=r"key 'mission': a Text observation cannot be flattened.*exclude=\['mission'\]"):
         AcquisitionWrapper(CueImage(), 0.1)
+    with pytest.raises(TypeError, match=r"^the observation's key 'mission': a Text observation cannot be flattened into x"):
+        AcquisitionWrapper(CueImage(), 0.1, ["mission"])  # asked for in x: named the same way
 
 
 @pytest.mark.parametrize(

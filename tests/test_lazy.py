@@ -327,6 +327,20 @@ def test_y_is_bought_once_on_its_own_step_and_paid_for() -> None:
         env.step(np.array([0, 1]))
 
 
+def test_one_wrapped_lazy_maze_buys_the_eager_mazes_y() -> None:
+    # Blind, y holds an eager key (the surroundings) beside the lazy one: both reach the bought y.
+    lazy, eager = AcquisitionWrapper(OracleMazeEnv(lazy=True, **SMALL), 0.1), AcquisitionWrapper(OracleMazeEnv(**SMALL), 0.1)
+    obs, _ = lazy.reset(seed=4)
+    want, _ = eager.reset(seed=4)
+    for action in ([1, 0], [1, 2], [1, 1]):
+        assert obs["y"].dtype == np.float32  # zeros in the declared dtype until bought
+        assert not obs["y"].any()
+        obs.acquire(1)
+        np.testing.assert_array_equal(obs["y"], want["y"])
+        np.testing.assert_array_equal(obs["x"], want["x"])
+        obs, want = lazy.step(np.array(action))[0], eager.step(np.array(action))[0]
+
+
 class ArrayMaze(OracleMazeEnv):
     def high_level_observation(self) -> Any:
         return np.zeros(4, dtype=np.int8)

@@ -120,6 +120,7 @@ def flattened_split(space: spaces.Space, low_level, last, step: int) -> tuple[np
     ("space", "low_level"),
     [
         (spaces.Dict(_PARTS), ["grid", "choice"]),
+        (spaces.Dict(_PARTS), ["flat", "bits"]),  # a float64 key in x: x float32 still
         (spaces.Dict(_PARTS), None),
         (spaces.Box(-1, 1, (2, 3), np.float64), [5, 0]),
         (spaces.MultiDiscrete([3, 2]), [1]),
@@ -138,6 +139,15 @@ def test_split_matches_gymnasium_flatten(space, low_level) -> None:
         np.testing.assert_array_equal(obs["y"], y_want)
         assert env.observation_space.contains(obs)
         obs = env.step(np.array([0, step % 2]))[0]
+
+
+def test_an_image_observation_is_y_as_it_is() -> None:
+    # Kept whole for a CNN extractor, in its own dtype, and copied (the environment may reuse its array).
+    env = AcquisitionWrapper(SampledEnv(spaces.Box(0, 255, (8, 8, 3), np.uint8)), 0.5)
+    obs, _ = env.reset(seed=0)
+    assert (obs["y"].dtype, obs["y"].shape) == (np.uint8, (8, 8, 3))
+    np.testing.assert_array_equal(obs["y"], env.unwrapped.last)
+    assert obs["y"] is not env.unwrapped.last
 
 
 @pytest.mark.parametrize(
@@ -228,6 +238,12 @@ def test_check_env(make, low_level) -> None:
             {},
             ValueError,
             r"^nested observation spaces are not supported: key 'b' is a Dict \(leave it out with exclude=\['b'\]\)$",
+        ),
+        (
+            lambda: SampledEnv(spaces.Tuple([spaces.Discrete(2), spaces.Discrete(3)])),
+            {},
+            TypeError,
+            r"^unsupported observation space Tuple\(Discrete\(2\), Discrete\(3\)\): use a Box or a flat Dict$",
         ),
     ],
 )
