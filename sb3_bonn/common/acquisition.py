@@ -349,7 +349,6 @@ class ObservationSplit:
         if self.max_acquisitions is not None:
             parts["can_acquire"] = spaces.Box(0.0, 1.0, (1,), dtype=np.float32)
         self.observation_space = spaces.Dict(parts)
-        self.y_size = int(y_low.shape[0])
 
     @staticmethod
     def _key_flattener(key: str, space: spaces.Space) -> Callable[[Any], Any] | None:
