@@ -190,29 +190,26 @@ class GruCell:
     ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """
         ``h'`` from the input part ``gi`` and ``h``, and what the backward pass needs: the gates
-        ``(r, z)`` ``(2, n, H)``, ``r (W_hn h + b_hn)`` and ``n`` ``(n, H)`` each.
+        ``(r, z)`` side by side ``(n, 2 H)``, ``r (W_hn h + b_hn)`` and ``n`` ``(n, H)`` each.
 
         :param gi: ``(n, 3 H)``.
         :param h: ``(n, H)``.
         :param cache: arrays of those shapes to write them into (views of a whole sequence's
             arrays in the update, so that its backward pass finds them without a copy); ``None``: new ones.
         """
-        size, batch = self.size, len(h)
-        if cache is None:
-            cache = (np.empty((2, batch, size), gi.dtype), *(np.empty((batch, size), gi.dtype) for _ in range(2)))
-        rz, r_gh_n, n = cache
+        size = self.size
+        rz_out, r_gh_n_out, n_out = (None, None, None) if cache is None else cache
         gh = linear(h, self.weight_hh, self.bias_hh)
-        # The gates side by side in the last axis of gi and gh, one above the other in the cache.
-        np.add(_gates(gi[:, : 2 * size], batch, size), _gates(gh[:, : 2 * size], batch, size), out=rz)
+        rz = np.add(gi[:, : 2 * size], gh[:, : 2 * size], out=rz_out)
         rz *= 0.5  # sigmoid(x) = 0.5 + 0.5 tanh(x / 2), as :func:`sigmoid`, in place
         np.tanh(rz, out=rz)
         rz *= 0.5
         rz += 0.5
-        r, z = rz
-        np.multiply(r, gh[:, 2 * size :], out=r_gh_n)
-        np.add(gi[:, 2 * size :], r_gh_n, out=n)
+        r, z = rz[:, :size], rz[:, size:]
+        r_gh_n = np.multiply(r, gh[:, 2 * size :], out=r_gh_n_out)
+        n = np.add(gi[:, 2 * size :], r_gh_n, out=n_out)
         np.tanh(n, out=n)
-        return n + z * (h - n), cache
+        return n + z * (h - n), (rz, r_gh_n, n)
 
     def backward(
         self,
@@ -234,13 +231,15 @@ class GruCell:
         :param keep: 1 where ``h_t`` is the cell's step, 0 where it is replaced, ``(T, n, 1)``;
             ``None``: the cell's step everywhere.
         :param h_prev: the steps' ``h`` (``h_{t-1}``), ``(T, n, H)``.
-        :param cache: what :meth:`forward` wrote at each step, stacked: ``(2, T, n, H)``,
+        :param cache: what :meth:`forward` wrote at each step, stacked: ``(T, n, 2 H)``,
             ``(T, n, H)``, ``(T, n, H)``.
         :return: the gradients of the input parts ``(T, n, 3 H)``, of ``W_hh`` ``(3 H, H)``, of
             ``b_hh`` ``(3 H,)``, and the whole gradients of the ``h_t`` ``(T, n, H)``.
         """
-        (r, z), r_gh_n, n = cache
+        rz, r_gh_n, n = cache
         horizon, batch, size = grad_out.shape
+        # Each gate contiguous: numpy's loops over a strided (T, n, H) view cost five times as much.
+        r, z = np.ascontiguousarray(rz[..., :size]), np.ascontiguousarray(rz[..., size:])
         # The derivatives of h' with respect to the gates' pre-activations, in torch's order
         # (r, z, n): for the input part's n that of tanh's argument, for the hidden part's r times it.
         one_minus_z = 1.0 - z
@@ -273,16 +272,6 @@ class GruCell:
         return d_gi.reshape(horizon, batch, 3 * size), d_w, flat.sum(dim=0).numpy(), grad
 
 
-def _gates(part: np.ndarray, batch: int, size: int) -> np.ndarray:
-    """``(n, 2 H)`` gate pre-activations side by side seen as ``(2, n, H)``, one above the other (a view).
-
-    :param part: the ``r`` and ``z`` columns of an input or hidden part.
-    :param batch: ``n``.
-    :param size: ``H``.
-    """
-    return part.reshape(batch, 2, size).transpose(1, 0, 2)
-
-
 class _Recurrence(th.autograd.Function):
     """
     BONN's actor recurrence over a padded batch (Section 4.1), forward and backward in numpy:
@@ -307,9 +296,13 @@ class _Recurrence(th.autograd.Function):
         shape, dtype = (horizon, batch, actor.size), gi.dtype
         # Where each step's h comes from and what its backward pass needs, one array each.
         h_prev = np.zeros((horizon + 1, *shape[1:]), dtype=dtype)
-        cache = (np.empty((2, *shape), dtype=dtype), np.empty(shape, dtype=dtype), np.empty(shape, dtype=dtype))
+        cache = (
+            np.empty((horizon, batch, 2 * actor.size), dtype=dtype),
+            np.empty(shape, dtype=dtype),
+            np.empty(shape, dtype=dtype),
+        )
         for t in range(horizon):
-            h_act, _ = actor.forward(gi[t], h_prev[t], (cache[0][:, t], cache[1][t], cache[2][t]))
+            h_act, _ = actor.forward(gi[t], h_prev[t], (cache[0][t], cache[1][t], cache[2][t]))
             np.copyto(h_prev[t + 1], np.where(s[t], opts[t], h_act))
         ctx.actor, ctx.s, ctx.h_prev, ctx.cache = actor, s, h_prev[:-1], cache
         return th.from_numpy(h_prev[1:])
