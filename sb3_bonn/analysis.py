@@ -15,8 +15,8 @@ import numpy as np
 import torch as th
 
 from sb3_bonn.bonn import BONN
-from sb3_bonn.common.episodic import obs_fraction
 from sb3_bonn.common.output import pyplot, write_text
+from sb3_bonn.common.rollout import obs_fraction
 from sb3_bonn.common.vec_env import EnvSource
 from sb3_bonn.zoo import load_model, make_env_source
 from sb3_bonn_envs.maze import CELL_KINDS, OracleMazeEnv, cell_kind

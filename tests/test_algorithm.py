@@ -14,7 +14,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_bonn import BONN, RPG, AcquisitionWrapper, evaluate
 from sb3_bonn.common.baselines import MovingAverageBaseline, discounted_returns
-from sb3_bonn.common.episodic import EpisodeTally, obs_fraction, step_mean
+from sb3_bonn.common.episodic import step_mean
+from sb3_bonn.common.rollout import EpisodeTally, obs_fraction
 from sb3_bonn.common.vec_env import EpisodeVecEnv, vectorize
 
 

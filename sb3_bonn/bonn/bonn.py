@@ -15,9 +15,10 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from sb3_bonn.bonn.policies import BonnPolicy, DiscreteBonnPolicy
 from sb3_bonn.common.acquisition import LowLevel, as_low_level, check_budget, check_cost
 from sb3_bonn.common.buffers import EpisodeBatch
-from sb3_bonn.common.episodic import EpisodicPolicyGradient, obs_fraction, step_mean
+from sb3_bonn.common.episodic import EpisodicPolicyGradient, step_mean
 from sb3_bonn.common.lagrangian import PIDLagrangian
 from sb3_bonn.common.policies import EpisodeEvaluation, EpisodicRecurrentPolicy
+from sb3_bonn.common.rollout import obs_fraction
 from sb3_bonn.common.vec_env import AcquisitionVecEnv, EnvSource
 from sb3_bonn.common.wrappers import AcquisitionWrapper
 

@@ -10,7 +10,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import safe_mean
 
-from sb3_bonn.common.episodic import EpisodicPolicyGradient, obs_fraction
+from sb3_bonn.common.episodic import EpisodicPolicyGradient
+from sb3_bonn.common.rollout import obs_fraction
 
 
 def format_seconds(seconds: float) -> str:

@@ -9,7 +9,8 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from sb3_bonn.common.episodic import EpisodeTally, EpisodicPolicyGradient, obs_fraction
+from sb3_bonn.common.episodic import EpisodicPolicyGradient
+from sb3_bonn.common.rollout import EpisodeTally, obs_fraction
 from sb3_bonn.common.vec_env import EnvSource, vectorize
 
 

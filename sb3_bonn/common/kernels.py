@@ -30,12 +30,17 @@ def as_array(tensor: th.Tensor) -> np.ndarray:
     return tensor.detach().numpy()
 
 
-def sigmoid(x: np.ndarray) -> np.ndarray:
-    """The logistic function, through ``tanh`` (one ufunc call, no overflow for large ``|x|``).
+def sigmoid(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The logistic function, through ``tanh`` (no overflow for large ``|x|``).
 
     :param x: an array.
+    :param out: where to write it (``x`` itself: in place); ``None``: a new array.
     """
-    return 0.5 + 0.5 * np.tanh(0.5 * x)
+    out = np.multiply(x, 0.5, out=out)
+    np.tanh(out, out=out)
+    out *= 0.5
+    out += 0.5
+    return out
 
 
 def log_sigmoid(x: np.ndarray) -> np.ndarray:
@@ -200,11 +205,7 @@ class GruCell:
         size = self.size
         rz_out, r_gh_n_out, n_out = (None, None, None) if cache is None else cache
         gh = linear(h, self.weight_hh, self.bias_hh)
-        rz = np.add(gi[:, : 2 * size], gh[:, : 2 * size], out=rz_out)
-        rz *= 0.5  # sigmoid(x) = 0.5 + 0.5 tanh(x / 2), as :func:`sigmoid`, in place
-        np.tanh(rz, out=rz)
-        rz *= 0.5
-        rz += 0.5
+        rz = sigmoid(np.add(gi[:, : 2 * size], gh[:, : 2 * size], out=rz_out), out=rz_out)
         r, z = rz[:, :size], rz[:, size:]
         r_gh_n = np.multiply(r, gh[:, 2 * size :], out=r_gh_n_out)
         n = np.add(gi[:, 2 * size :], r_gh_n, out=n_out)

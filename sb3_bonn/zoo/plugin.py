@@ -38,7 +38,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepR
 
 from sb3_bonn.bonn import BONN
 from sb3_bonn.bonn.bonn import DEFAULT_ACQUISITION_COST
-from sb3_bonn.common.episodic import EpisodeTally, obs_fraction
+from sb3_bonn.common.rollout import EpisodeTally, obs_fraction
 from sb3_bonn.common.vec_env import BatchedVecMonitor, EnvMaker, GymnasiumVecEnv
 from sb3_bonn.rpg import RPG
 from sb3_bonn.zoo import (
